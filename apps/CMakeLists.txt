@@ -1,0 +1,14 @@
+# The commands are a library so that tests can call them in-process; main only dispatches.
+add_library(srslam_apps
+  commands/simulate_command.cpp
+  commands/eval_command.cpp
+  commands/bench_command.cpp
+  experiments/filter_experiment.cpp
+  experiments/bench_world.cpp
+  plots/gnuplot.cpp
+)
+target_link_libraries(srslam_apps PUBLIC srslam_common srslam_local srslam_global srslam_datasets CLI11::CLI11
+  nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+
+add_executable(srslam main.cpp)
+target_link_libraries(srslam PRIVATE srslam_apps)

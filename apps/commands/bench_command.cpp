@@ -1,0 +1,226 @@
+// `srslam bench`: the paper's Fig. 4, measured. Every filter runs in lockstep on the same
+// frames; each call is timed separately, and the medians, slopes and ratios all come from
+// one run on one machine.
+#include <Eigen/Core>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "apps/commands/commands.hpp"
+#include "apps/experiments/bench_world.hpp"
+#include "apps/experiments/filter_experiment.hpp"
+#include "apps/plots/gnuplot.hpp"
+#include "common/atomic_file.hpp"
+#include "common/error.hpp"
+#include "datasets/synthetic_world.hpp"
+
+namespace srslam {
+
+namespace {
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const size_t h = v.size() / 2;
+  return v.size() % 2 ? v[h] : 0.5 * (v[h - 1] + v[h]);
+}
+
+// Least-squares slope of log(y) against log(x).
+double log_log_slope(const std::vector<double>& x, const std::vector<double>& y) {
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  const double n = static_cast<double>(x.size());
+  for (size_t i = 0; i < x.size(); ++i) {
+    const double a = std::log(x[i]), b = std::log(y[i]);
+    sx += a, sy += b, sxx += a * a, sxy += a * b;
+  }
+  const double den = n * sxx - sx * sx;
+  return n >= 2 && den > 0 ? (n * sxy - sx * sy) / den : 0.0;
+}
+
+// GFLOP/s of a plain GEMM of the filters' typical shape, measured in this run as a reference.
+double measure_gemm_gflops() {
+  const Eigen::Index n = 400, m = 24;
+  const Eigen::MatrixXd A = Eigen::MatrixXd::Random(n, n), B = Eigen::MatrixXd::Random(n, m);
+  Eigen::MatrixXd C(n, m);
+  std::vector<double> s;
+  for (int rep = 0; rep < 200; ++rep) {
+    const auto t0 = std::chrono::steady_clock::now();
+    C.noalias() = A * B;
+    s.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return 2.0 * n * n * m / median(s) / 1e9 + 0.0 * C(0, 0);
+}
+
+// Nominal flops of one frame (dominant terms only, a multiply-add counted as 2), so that
+// GFLOP/s says how well each filter uses the machine:
+//   ekf          P −= W Wᵀ (symmetric rank M): N²M; P Hᵀ from sparse H: 2·N·M·18
+//   ukf          predict P = DᵀD over 2(N+6) rows: 4(N+6)N²; update P_xy = SᵀD and P −= P_xy Kᵀ: 4N²M;
+//                two Cholesky factorisations: 2N³/3
+//   srukf_dense  predict QR of 2(N+6) × N: 4(N+6)N² − 2N³/3; update SᵀD: 2N²M; M rank-1 downdates: 2N²M
+//   srukf        predict QR of (N+36) × 12: 288N; update blocked downdate: 2N²M; mean Sᵀ(A t): N²
+double nominal_flops(const std::string& f, double N, double M) {
+  if (f == "ekf") return N * N * M + 36 * N * M;
+  if (f == "ukf") return 4 * (N + 6) * N * N + 4 * N * N * M + 2 * N * N * N / 3;
+  if (f == "srukf_dense") return 4 * (N + 6) * N * N - 2 * N * N * N / 3 + 4 * N * N * M;
+  return 288 * N + 2 * N * N * M + N * N;
+}
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  size_t start = 0;
+  while (start <= s.size()) {
+    const size_t comma = s.find(',', start);
+    const std::string item = s.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    if (!item.empty()) out.push_back(item);
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return out;
+}
+
+}  // namespace
+
+int run_bench(const BenchCommandOptions& o) {
+  if (o.sizes.empty()) throw InputError("--sizes: give at least one state size");
+  if (o.observed < 1) throw InputError("--observed: must be at least 1");
+  if (o.frames < 3) throw InputError("--frames: must be at least 3");
+  std::vector<std::string> filters = split_list(o.filters);
+  for (const std::string& f : filters) make_filter(f, PinholeRadTanCamera(synthetic_camera(false)), {});
+  // The structured SRUKF is the reference of the lockstep: it takes every decision.
+  filters.erase(std::remove(filters.begin(), filters.end(), "srukf"), filters.end());
+  filters.insert(filters.begin(), "srukf");
+
+  nlohmann::json out;
+  std::vector<long> sizes;
+  std::map<std::string, std::map<std::string, std::vector<double>>> fig;
+  double max_mean = 0, max_cov = 0;
+  for (long requested : o.sizes) {
+    if (requested < 15) throw InputError("--sizes: each state size must be at least 15 (12 camera + one point)");
+    const long k = std::max(1L, std::lround((requested - 12) / 3.0));
+    const long N = 12 + 3 * k;
+    sizes.push_back(N);
+    const Dataset data = make_bench_dataset(k, o.frames, o.observed, o.seed);
+    const PinholeRadTanCamera camera(data.calibration);
+    XyzMapOptions mo;
+    mo.feature_count = static_cast<size_t>(k);
+    mo.seed = o.seed;
+    const ExperimentStart start = build_xyz_start(data, mo);
+    FilterOptions fo;
+    fo.sigma_pixel_px = 0.5;
+    fo.sigma_scheme = parse_sigma_scheme(o.sigma_scheme);
+    fo.blocked_update = !o.sequential_update;
+    std::vector<std::unique_ptr<Filter>> owned;
+    std::vector<Filter*> ptrs;
+    for (const std::string& f : filters) {
+      owned.push_back(make_filter(f, camera, fo));
+      owned.back()->initialise(start.state, start.covariance);
+      ptrs.push_back(owned.back().get());
+    }
+    LockstepRunner runner(ptrs);
+    std::vector<std::vector<StepTimes>> times(filters.size());
+    const Filter* ukf = nullptr;
+    for (size_t f = 0; f < filters.size(); ++f)
+      if (filters[f] == "ukf") ukf = ptrs[f];
+    for (long frame = 1; frame < o.frames; ++frame) {
+      const double dt = data.groundtruth[frame].timestamp_s - data.groundtruth[frame - 1].timestamp_s;
+      const LockstepStep s = runner.step(dt, frame_measurements(data, frame, start, static_cast<size_t>(o.observed)));
+      for (size_t f = 0; f < filters.size(); ++f) {
+        if (!s.predict[f].ok || (!s.update.empty() && !s.update[f].ok))
+          throw InputError("bench: filter " + filters[f] + " failed at N = " + std::to_string(N) + ", frame " +
+                           std::to_string(frame));
+        if (frame > 1) times[f].push_back(s.times[f]);  // the first frame warms caches and allocators
+      }
+      if (ukf) {
+        max_mean = std::max(max_mean, relative_mean_difference(*ptrs[0], *ukf));
+        max_cov = std::max(max_cov, relative_covariance_difference(*ptrs[0], *ukf));
+      }
+    }
+    for (size_t f = 0; f < filters.size(); ++f) {
+      std::vector<double> p, in, up, tot;
+      for (const StepTimes& t : times[f]) {
+        p.push_back(t.predict_ms);
+        in.push_back(t.innovation_ms);
+        up.push_back(t.update_ms);
+        tot.push_back(t.predict_ms + t.innovation_ms + t.update_ms);
+      }
+      auto& row = fig[filters[f]];
+      row["predict_ms"].push_back(median(p));
+      row["innovation_ms"].push_back(median(in));
+      row["update_ms"].push_back(median(up));
+      row["total_ms"].push_back(median(tot));
+      row["gflops"].push_back(nominal_flops(filters[f], N, 2.0 * o.observed) / (median(tot) * 1e-3) / 1e9);
+    }
+    std::printf("bench: N = %ld done\n", N);
+    std::fflush(stdout);
+  }
+
+  out["sizes"] = sizes;
+  out["observed"] = o.observed;
+  out["frames"] = o.frames;
+  out["sigma_scheme"] = o.sigma_scheme;
+  out["update"] = o.sequential_update ? "sequential" : "blocked";
+  out["gemm_gflops"] = measure_gemm_gflops();
+  std::printf("%-12s %6s %10s %10s %10s %10s %8s\n", "filter", "N", "predict", "innov", "update", "total", "GFLOP/s");
+  for (const std::string& f : filters) {
+    std::vector<double> xs, ys;
+    for (size_t i = 0; i < sizes.size(); ++i) {
+      std::printf("%-12s %6ld %10.4f %10.4f %10.4f %10.4f %8.2f\n", f.c_str(), sizes[i], fig[f]["predict_ms"][i],
+                  fig[f]["innovation_ms"][i], fig[f]["update_ms"][i], fig[f]["total_ms"][i], fig[f]["gflops"][i]);
+      if (sizes[i] >= 200) {
+        xs.push_back(static_cast<double>(sizes[i]));
+        ys.push_back(fig[f]["total_ms"][i]);
+      }
+    }
+    for (const auto& [key, values] : fig[f]) out["filters"][f][key] = values;
+    out["slope"][f] = log_log_slope(xs, ys);
+    std::printf("%-12s slope (N >= 200) %.3f\n", f.c_str(), out["slope"][f].get<double>());
+  }
+  if (fig.count("ekf")) {
+    std::vector<double> ratio;
+    for (size_t i = 0; i < sizes.size(); ++i) ratio.push_back(fig["srukf"]["total_ms"][i] / fig["ekf"]["total_ms"][i]);
+    out["ratio_srukf_ekf"] = ratio;
+    for (size_t i = 0; i < sizes.size(); ++i) std::printf("srukf/ekf at N = %ld: %.2f\n", sizes[i], ratio[i]);
+  }
+  out["identity"]["max_rel_diff_mean"] = max_mean;
+  out["identity"]["max_rel_diff_cov"] = max_cov;
+  std::printf("gemm %.1f GFLOP/s; srukf vs ukf: mean %.3g, covariance %.3g\n", out["gemm_gflops"].get<double>(),
+              max_mean, max_cov);
+  if (!o.json_path.empty()) write_file_atomically(o.json_path, out.dump(2) + "\n");
+  if (!o.plot_path.empty()) {
+    std::vector<PlotSeries> series;
+    for (const std::string& f : filters) {
+      PlotSeries s;
+      s.title = f;
+      for (size_t i = 0; i < sizes.size(); ++i) s.points.push_back({static_cast<double>(sizes[i]), fig[f]["total_ms"][i]});
+      series.push_back(s);
+    }
+    PlotOptions po;
+    po.title = "Time per frame against state size (" + std::to_string(o.observed) + " features measured)";
+    po.x_label = "state size N";
+    po.y_label = "median time per frame [ms]";
+    po.log_x = po.log_y = true;
+    write_plot_png(o.plot_path, series, po);
+  }
+  return 0;
+}
+
+void add_bench_command(CLI::App& app) {
+  auto o = std::make_shared<BenchCommandOptions>();
+  CLI::App* sub = app.add_subcommand("bench", "Time the four filters against state size (the paper's Fig. 4)");
+  sub->add_option("--sizes", o->sizes, "State dimensions N (rounded to 12 + 3k)")->delimiter(',')->capture_default_str();
+  sub->add_option("--observed", o->observed, "Features measured per frame")->capture_default_str();
+  sub->add_option("--frames", o->frames, "Frames per size")->capture_default_str();
+  sub->add_option("--filters", o->filters, "Comma-separated filters")->capture_default_str();
+  sub->add_option("--scheme", o->sigma_scheme, "Sigma-point scheme: paper, scaled, cubature, central")->capture_default_str();
+  sub->add_flag("--sequential-update", o->sequential_update, "srukf: M rank-1 downdates instead of the level-3 form");
+  sub->add_option("--seed", o->seed, "Random seed")->capture_default_str();
+  sub->add_option("--json", o->json_path, "Write the figures as JSON");
+  sub->add_option("--plot", o->plot_path, "Write a log-log plot (PNG)");
+  sub->callback([o]() { run_bench(*o); });
+}
+
+}  // namespace srslam

@@ -1,0 +1,55 @@
+#include <cstdio>
+#include <memory>
+
+#include "apps/commands/commands.hpp"
+#include "common/error.hpp"
+#include "datasets/synthetic_world.hpp"
+
+namespace srslam {
+
+int run_simulate(const SimulateCommandOptions& o) {
+  if (o.out_dir.empty()) throw InputError("--out: an output folder is required");
+  if (o.frames < 0 || o.frames > 10000000) throw InputError("--frames: must be in 1..10000000");
+  if (o.known_point_count < 0 || o.known_point_count > 64) throw InputError("--known-points: must be in 0..64");
+  if (!(o.pixel_sigma_px >= 0)) throw InputError("--pixel-sigma: must be non-negative");
+  for (double f : {o.gross_outlier_fraction, o.wrong_association_fraction})
+    if (!(f >= 0 && f <= 1)) throw InputError("--gross-outliers / --wrong-associations: fractions must be in [0, 1]");
+  SyntheticOptions s;
+  s.frames = o.frames;
+  s.seed = o.seed;
+  s.pixel_sigma_px = o.pixel_sigma_px;
+  s.lens_distortion = o.lens_distortion;
+  s.gross_outlier_fraction = o.gross_outlier_fraction;
+  s.wrong_association_fraction = o.wrong_association_fraction;
+  s.known_point_count = o.known_point_count;
+  SyntheticReport report;
+  const Dataset d = simulate_scenario(o.scenario, s, &report);
+  write_dataset(o.out_dir, d);
+  std::printf("simulate: %s, %zu frames, %zu landmarks, %zu observations, %zu known points -> %s\n",
+              o.scenario.c_str(), d.groundtruth.size(), d.landmarks.size(), d.observations.size(),
+              d.known_points.size(), o.out_dir.c_str());
+  std::printf("simulate: fewest landmarks in view %ld", report.min_visible_seen);
+  if (o.scenario == "tumble")
+    std::printf("; impulses redrawn %ld, forced %ld", report.redrawn_impulses, report.forced_impulses);
+  std::printf("\n");
+  return 0;
+}
+
+void add_simulate_command(CLI::App& app) {
+  auto o = std::make_shared<SimulateCommandOptions>();
+  CLI::App* sub = app.add_subcommand("simulate", "Write a synthetic dataset (on-disk format of the README)");
+  sub->add_option("--scenario", o->scenario, "grid, tumble, loop or figure8")->required();
+  sub->add_option("--frames", o->frames, "Number of frames (default: two laps for loops, 500 otherwise)");
+  sub->add_option("--seed", o->seed, "Random seed (non-negative)")->capture_default_str()->check(CLI::NonNegativeNumber);
+  sub->add_option("--out", o->out_dir, "Output folder")->required();
+  sub->add_option("--pixel-sigma", o->pixel_sigma_px, "Pixel noise sigma [px]")->capture_default_str();
+  sub->add_flag("--distortion", o->lens_distortion, "Use a radial-tangential lens distortion");
+  sub->add_option("--gross-outliers", o->gross_outlier_fraction, "Fraction of pixels replaced at random");
+  sub->add_option("--wrong-associations", o->wrong_association_fraction,
+                  "Fraction of observations labelled with another visible landmark's id");
+  sub->add_option("--known-points", o->known_point_count, "Reference points written to known_points.txt")
+      ->capture_default_str();
+  sub->callback([o]() { run_simulate(*o); });
+}
+
+}  // namespace srslam

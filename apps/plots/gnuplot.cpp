@@ -1,0 +1,69 @@
+#include "apps/plots/gnuplot.hpp"
+
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "common/error.hpp"
+
+namespace srslam {
+
+namespace {
+
+std::string quoted(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\';
+    out += c;
+  }
+  return out + "\"";
+}
+
+}  // namespace
+
+void write_plot_png(const std::string& path, const std::vector<PlotSeries>& series, const PlotOptions& o) {
+  namespace fs = std::filesystem;
+  char dir_template[] = "/tmp/srslam_plot_XXXXXX";
+  if (!::mkdtemp(dir_template)) throw InputError(path + ": cannot create a temporary folder for the plot");
+  const fs::path dir(dir_template);
+  const std::string tmp_png = path + ".tmp.png";
+  std::ofstream script(dir / "plot.gp");
+  script << "set terminal pngcairo size " << o.width_px << "," << o.height_px << " noenhanced\n"
+         << "set output " << quoted(tmp_png) << "\n"
+         << "set title " << quoted(o.title) << "\nset xlabel " << quoted(o.x_label) << "\nset ylabel "
+         << quoted(o.y_label) << "\nset grid\nset key left top\n";
+  if (o.log_x) script << "set logscale x\n";
+  if (o.log_y) script << "set logscale y\n";
+  for (const auto& [y, unused] : o.horizontal_lines) {
+    (void)unused;
+    script << "set arrow from graph 0, first " << y << " to graph 1, first " << y << " nohead dt 2 lc rgb 'gray40'\n";
+  }
+  script << "plot ";
+  for (size_t i = 0; i < series.size(); ++i) {
+    const fs::path data = dir / ("s" + std::to_string(i) + ".dat");
+    std::ofstream out(data);
+    for (const auto& [x, y] : series[i].points) out << x << " " << y << "\n";
+    script << (i ? ", " : "") << quoted(data.string()) << " using 1:2 with " << series[i].style << " title "
+           << quoted(series[i].title);
+  }
+  script << "\n";
+  script.close();
+  const std::string cmd = "gnuplot " + quoted((dir / "plot.gp").string()) + " 2> " + quoted((dir / "err.txt").string());
+  const int status = std::system(cmd.c_str());
+  std::string err;
+  {
+    std::ifstream e(dir / "err.txt");
+    std::getline(e, err);
+  }
+  fs::remove_all(dir);
+  if (status != 0 || !fs::exists(tmp_png)) {
+    std::remove(tmp_png.c_str());
+    throw InputError(path + ": gnuplot failed" + (err.empty() ? std::string(" (is gnuplot installed?)") : ": " + err));
+  }
+  if (std::rename(tmp_png.c_str(), path.c_str()) != 0) throw InputError(path + ": cannot write the plot");
+}
+
+}  // namespace srslam

@@ -1,0 +1,15 @@
+add_library(srslam_common
+  so3.cpp
+  se3.cpp
+  sim3.cpp
+  camera.cpp
+  calibration_io.cpp
+  trajectory_io.cpp
+  text_table.cpp
+  atomic_file.cpp
+  config.cpp
+  alignment.cpp
+  trajectory_metrics.cpp
+)
+target_link_libraries(srslam_common PUBLIC srslam_options Eigen3::Eigen ${OpenCV_LIBS} nlohmann_json::nlohmann_json)
+target_include_directories(srslam_common SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

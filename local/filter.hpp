@@ -1,0 +1,90 @@
+#pragma once
+// One interface for the four filters of the paper's comparison (ekf, ukf, srukf_dense,
+// srukf): predict; predict measurements with their 2×2 innovation blocks (the search
+// regions); update with a chosen subset. They share the motion and measurement models, so
+// any difference between them is the filter, never the model.
+#include <Eigen/Core>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "common/camera.hpp"
+#include "local/filter_state.hpp"
+#include "local/motion_model.hpp"
+#include "local/sigma_points.hpp"
+
+namespace srslam {
+
+struct FilterOptions {
+  MotionModelOptions motion;
+  double sigma_pixel_px = 1.0;  // measurement noise the filter assumes, per axis
+  SigmaScheme sigma_scheme;     // unscented filters only
+  Eigen::Index update_block_rows = 64;  // srukf: row block of the level-3 downdate
+  bool blocked_update = true;           // srukf: level-3 downdate (false: M sequential rank-1)
+};
+
+struct FilterState {
+  Eigen::VectorXd x;                                // [map | camera]
+  Eigen::Matrix3d R_E = Eigen::Matrix3d::Identity();  // rotation reference outside the state
+  MapLayout layout;
+};
+
+struct PredictedMeasurements {
+  std::vector<MeasurementTarget> targets;
+  std::vector<bool> predictable;  // false: some sigma point (or the mean) did not project
+  Eigen::VectorXd mean;           // 2 per target (zeros where not predictable)
+  std::vector<Eigen::Matrix2d> innovation_covariance;  // the search regions
+};
+
+// A step that needed a numerical recovery is counted, not failed (ALGORITHM.md §8).
+enum class StepForm {
+  automatic,       // the configured scheme; on failure, redo in the central form
+  configured,      // the configured scheme only (lockstep follower of a step that did not recover)
+  central,         // the central (Julier) form, semidefinite by construction
+};
+
+struct StepResult {
+  bool ok = true;          // false: the filter cannot go on
+  bool recovered = false;  // the configured form failed and the central form was used
+  std::string what;        // why, when not ok or recovered
+};
+
+class Filter {
+ public:
+  Filter(std::string name, const PinholeRadTanCamera& camera, const FilterOptions& options)
+      : name_(std::move(name)), camera_(camera), options_(options) {}
+  virtual ~Filter() = default;
+
+  const std::string& name() const { return name_; }
+  const FilterState& state() const { return state_; }
+  const Eigen::VectorXd& mean() const { return state_.x; }
+  virtual Eigen::MatrixXd covariance() const = 0;
+  long recoveries() const { return recoveries_; }
+
+  virtual void initialise(const FilterState& state, const Eigen::MatrixXd& covariance) = 0;
+  virtual StepResult predict(double dt_s, StepForm form = StepForm::automatic) = 0;
+  virtual PredictedMeasurements predict_measurements(const std::vector<MeasurementTarget>& targets) = 0;
+  // `chosen` indexes the targets of the last predict_measurements; z has 2 rows per chosen target.
+  virtual StepResult update(const std::vector<size_t>& chosen, const Eigen::VectorXd& z,
+                            StepForm form = StepForm::automatic) = 0;
+
+ protected:
+  Eigen::Vector3d camera_position() const { return state_.x.segment<3>(state_.layout.camera_offset() + kCamPos); }
+  StepResult count(StepResult r) {
+    if (r.recovered) ++recoveries_;
+    return r;
+  }
+
+  std::string name_;
+  const PinholeRadTanCamera& camera_;
+  FilterOptions options_;
+  FilterState state_;
+  long recoveries_ = 0;
+};
+
+// "ekf", "ukf", "srukf_dense", "srukf"; throws InputError listing them otherwise.
+std::unique_ptr<Filter> make_filter(const std::string& name, const PinholeRadTanCamera& camera,
+                                    const FilterOptions& options);
+std::vector<std::string> filter_names();
+
+}  // namespace srslam

@@ -1,0 +1,140 @@
+#include "local/rank_m_downdate.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "local/rank_one_update.hpp"
+
+namespace srslam {
+namespace {
+
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+void check_shapes(const char* who, const Eigen::Ref<MatrixXd>& S, Index other_rows) {
+  if (S.rows() != S.cols() || other_rows != S.rows()) {
+    throw std::invalid_argument(std::string(who) + ": S must be square and the downdate have S's row count (S is " +
+                                std::to_string(S.rows()) + "x" + std::to_string(S.cols()) + ", got " +
+                                std::to_string(other_rows) + " rows)");
+  }
+}
+
+// The generators of T: T_jj = delta(j), T_ji = Z.row(j)·A.row(i)ᵀ for i > j.
+struct SemiseparableFactor {
+  VectorXd delta;
+  MatrixXd Z;
+};
+
+// Downdates the M×M factor F by a (FᵀF ← FᵀF − aaᵀ) from the already solved w = F⁻ᵀa and
+// δ = √(1 − wᵀw) > 0, LINPACK's dchdd: rotations in the planes (i, M) for i = M−1 … 0 take
+// [w; δ] to e_M and [F; 0] to [F'; aᵀ]. Each rotated diagonal is c_i·F_ii with c_i > 0, so F
+// stays positive: once δ > 0 this step cannot fail, and it reuses w instead of re-solving.
+void downdate_small_factor(MatrixXd& F, const VectorXd& w, double delta, VectorXd& spill) {
+  const Index m = F.rows();
+  spill.setZero();
+  double alpha = delta;
+  for (Index i = m - 1; i >= 0; --i) {
+    const double h = std::hypot(alpha, w(i));
+    const double c = alpha / h;
+    const double s = w(i) / h;
+    alpha = h;
+    for (Index k = i; k < m; ++k) {
+      const double f = F(i, k);
+      const double x = spill(k);
+      F(i, k) = c * f - s * x;
+      spill(k) = s * f + c * x;
+    }
+  }
+}
+
+// Forward pass of ALGORITHM.md §4 item 6. Keeps F rather than Ω = F⁻¹F⁻ᵀ: updating Ω as a
+// matrix loses digits and fails at a 100× larger measurement noise (measured).
+FactorStatus semiseparable_generators(const MatrixXd& A, SemiseparableFactor* out) {
+  const Index n = A.rows();
+  const Index m = A.cols();
+  out->delta.resize(n);
+  out->Z.resize(n, m);
+  MatrixXd F = MatrixXd::Identity(m, m);
+  VectorXd w(m);
+  VectorXd z(m);
+  VectorXd spill(m);
+  for (Index j = 0; j < n; ++j) {
+    w = A.row(j).transpose();
+    F.triangularView<Eigen::Upper>().transpose().solveInPlace(w);
+    const double w_norm = w.norm();
+    // (1 − ‖w‖)(1 + ‖w‖) keeps the relative accuracy of δ² near the failure point.
+    const double delta2 = (1.0 - w_norm) * (1.0 + w_norm);
+    if (!(delta2 > 0.0) || !std::isfinite(delta2)) return FactorStatus::failure(j);
+    const double delta = std::sqrt(delta2);
+    z = w;
+    F.triangularView<Eigen::Upper>().solveInPlace(z);
+    out->delta(j) = delta;
+    out->Z.row(j) = (-1.0 / delta) * z.transpose();
+    downdate_small_factor(F, w, delta, spill);
+    if (!std::isfinite(F.diagonal().minCoeff())) return FactorStatus::failure(j);
+  }
+  return FactorStatus::success();
+}
+
+}  // namespace
+
+FactorStatus downdate_rank_m_sequential(Eigen::Ref<Eigen::MatrixXd> S, Eigen::MatrixXd U) {
+  check_shapes("downdate_rank_m_sequential", S, U.rows());
+  for (Index k = 0; k < U.cols(); ++k) {
+    const FactorStatus status = downdate_rank1(S, U.col(k));
+    if (!status.ok) return status;
+  }
+  return FactorStatus::success();
+}
+
+FactorStatus downdate_rank_m_blocked(Eigen::Ref<Eigen::MatrixXd> S, const Eigen::MatrixXd& A,
+                                     Eigen::Index block_rows) {
+  check_shapes("downdate_rank_m_blocked", S, A.rows());
+  const Index n = S.rows();
+  const Index m = A.cols();
+  if (m == 0 || n == 0) return FactorStatus::success();
+
+  SemiseparableFactor T;
+  const FactorStatus status = semiseparable_generators(A, &T);
+  if (!status.ok) return status;
+
+  // Backward over row blocks B = [j0, j1): S'_B = T_BB·S_B + Z_B·G, where G = Σ_{i≥j1} a_iᵀS_i
+  // holds what the rows below contribute. Rows of S_B are zero left of j0 and G is zero left
+  // of j1, so every product runs on those columns only. G is advanced with the old S_B, which
+  // is why the new block is built aside and written last.
+  const Index b = std::max<Index>(1, std::min(block_rows, n));
+  MatrixXd G = MatrixXd::Zero(m, n);
+  MatrixXd T_block(b, b);
+  MatrixXd new_rows(b, n);
+  for (Index j1 = n; j1 > 0;) {
+    const Index j0 = std::max<Index>(0, j1 - b);
+    const Index rows = j1 - j0;
+    const Index cols = n - j0;
+    const Index below = n - j1;
+    auto S_B = S.block(j0, j0, rows, cols);
+    const auto Z_B = T.Z.middleRows(j0, rows);
+    const auto A_B = A.middleRows(j0, rows);
+
+    auto T_BB = T_block.topLeftCorner(rows, rows);
+    T_BB.noalias() = Z_B * A_B.transpose();
+    T_BB.diagonal() = T.delta.segment(j0, rows);
+    auto S_new = new_rows.topLeftCorner(rows, cols);
+    S_new.noalias() = T_BB.triangularView<Eigen::Upper>() * S_B;
+    if (below > 0) S_new.rightCols(below).noalias() += Z_B * G.rightCols(below);
+
+    G.middleCols(j0, cols).noalias() += A_B.transpose() * S_B;
+    S_B = S_new;
+    // Below the diagonal the products hold 0·x terms only; write the zeros anyway so that a
+    // non-finite entry elsewhere cannot leave anything but exact zeros there.
+    S_B.leftCols(rows).triangularView<Eigen::StrictlyLower>().setZero();
+    j1 = j0;
+  }
+  return FactorStatus::success();
+}
+
+}  // namespace srslam

@@ -1,0 +1,31 @@
+#pragma once
+// Rank-M downdates of an upper square-root factor: the covariance step of the SRUKF update
+// (ALGORITHM.md §4 items 5–6), where the time of the whole filter goes.
+#include <Eigen/Core>
+
+#include "local/factor_status.hpp"
+
+namespace srslam {
+
+// SᵀS ← SᵀS − UUᵀ (U is n×M) by M rank-one downdates, column by column. The reference for the
+// blocked form. On failure, failed_index is the row of the failing rank-one downdate and S's
+// content is unspecified.
+FactorStatus downdate_rank_m_sequential(Eigen::Ref<Eigen::MatrixXd> S, Eigen::MatrixXd U);
+
+// SᵀS ← Sᵀ(I − AAᵀ)S for A n×M, i.e. the downdate by U = SᵀA without forming U: S ← T·S with
+// T the upper factor of I − AAᵀ (TᵀT = I − AAᵀ, positive diagonal), never formed either.
+//
+// T is diagonal plus a rank-M semiseparable upper part, T_jj = δ_j, T_ji = z_jᵀa_iᵀ (i > j, a_i
+// row i of A). A forward pass over j computes δ and Z in O(nM²) from an M×M upper factor F with
+// FᵀF = I − Σ_{i<j} a_iᵀa_i; a backward pass over row blocks applies T as GEMMs restricted to
+// the non-zero columns, ≈ 2n²M flops plus block_rows·n²/2 for the triangles inside the blocks.
+// block_rows < 1 is taken as 1.
+//
+// Since T and S have positive diagonals, the result is the Cholesky factor of the downdated
+// covariance itself, the same factor as M sequential downdates to rounding. Failure is found
+// in the forward pass: failed_index is the first j at which the leading (j+1)×(j+1) block of
+// I − AAᵀ is not positive definite (δ_j² ≤ 0 or non-finite), and S is left bit-identical.
+FactorStatus downdate_rank_m_blocked(Eigen::Ref<Eigen::MatrixXd> S, const Eigen::MatrixXd& A,
+                                     Eigen::Index block_rows = 64);
+
+}  // namespace srslam

@@ -1,0 +1,59 @@
+#include "local/srukf.hpp"
+
+#include "local/rank_m_downdate.hpp"
+#include "local/rank_one_update.hpp"
+#include "local/upper_factor.hpp"
+
+namespace srslam {
+
+bool predict_structured(Eigen::MatrixXd* S_ptr, const PropagatedCameras& pc, const SigmaWeights& w,
+                        std::string* why) {
+  Eigen::MatrixXd& S = *S_ptr;
+  const Eigen::Index N = S.rows(), c = N - kCameraDim, La = pc.plus.rows();
+  const Vector12d ref = w.about_central ? pc.center : pc.mean;
+  // Rotating each (+, −) pair by [1 1; 1 −1]/√2: the difference row carries S_i,map exactly
+  // (√(2W)·γ = 1) plus camera columns X_i; the sum row has a zero map part and joins Y.
+  const double h = std::sqrt(0.5 * w.w_i);
+  const Eigen::MatrixXd X = h * (pc.plus.topRows(c) - pc.minus.topRows(c));
+  Eigen::MatrixXd Y(c + 2 * (La - c), kCameraDim);
+  Y.topRows(c) = h * ((pc.plus.topRows(c) + pc.minus.topRows(c)).rowwise() - 2.0 * ref.transpose());
+  Y.middleRows(c, La - c) = h * (pc.plus.bottomRows(La - c) - pc.minus.bottomRows(La - c));
+  Y.bottomRows(La - c) = h * ((pc.plus.bottomRows(La - c) + pc.minus.bottomRows(La - c)).rowwise() - 2.0 * ref.transpose());
+  S.topRightCorner(c, kCameraDim) = X;
+  S.bottomLeftCorner(kCameraDim, c).setZero();
+  S.bottomRightCorner(kCameraDim, kCameraDim) = qr_upper_factor(Y);
+  if (w.w_cov0 != 0.0) {
+    // The central point's deviation has a zero map part, so only the camera block changes.
+    Eigen::VectorXd e0 = pc.center - pc.mean;
+    const FactorStatus s = update_weighted_rank1(S.bottomRightCorner(kCameraDim, kCameraDim), e0, w.w_cov0);
+    if (!s.ok) {
+      *why = "predict: W0 downdate failed at camera row " + std::to_string(s.failed_index);
+      return false;
+    }
+  }
+  return true;
+}
+
+bool SrukfFilter::predict_covariance(const PropagatedCameras& pc, const SigmaWeights& w, std::string* why) {
+  return predict_structured(&S_, pc, w, why);
+}
+
+bool SrukfFilter::update_state(const MeasurementDeviations& d, const SigmaWeights& w, const Eigen::VectorXd& innov,
+                               std::string* why) {
+  Eigen::MatrixXd Sy;
+  if (!innovation_factor(d, w, &Sy, why)) return false;
+  // U = Sᵀ A with A = γ W D S_y⁻¹: the downdate and the mean need A only (ALGORITHM.md §4.6).
+  const Eigen::MatrixXd A =
+      Sy.triangularView<Eigen::Upper>().solve<Eigen::OnTheRight>((w.gamma * w.w_i) * d.difference);
+  const Eigen::VectorXd t = Sy.transpose().triangularView<Eigen::Lower>().solve(innov);
+  state_.x.noalias() += S_.transpose() * (A * t);
+  const FactorStatus s = options_.blocked_update ? downdate_rank_m_blocked(S_, A, options_.update_block_rows)
+                                                 : downdate_rank_m_sequential(S_, S_.transpose() * A);
+  if (!s.ok) {
+    *why = "update: downdate failed at row " + std::to_string(s.failed_index);
+    return false;
+  }
+  return true;
+}
+
+}  // namespace srslam

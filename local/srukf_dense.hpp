@@ -1,0 +1,32 @@
+#pragma once
+// The general square-root UKF of van der Merwe and Wan: a dense QR of all the weighted
+// deviations, O(N³) per predict. It is the oracle the structured filter is checked against.
+#include "local/unscented_filter.hpp"
+
+namespace srslam {
+
+class SrukfDenseFilter : public UnscentedFilter {
+ public:
+  SrukfDenseFilter(const PinholeRadTanCamera& camera, const FilterOptions& options,
+                   std::string name = "srukf_dense")
+      : UnscentedFilter(std::move(name), camera, options) {}
+  Eigen::MatrixXd covariance() const override { return S_.transpose() * S_; }
+  void initialise(const FilterState& state, const Eigen::MatrixXd& covariance) override;
+  const Eigen::MatrixXd& factor() const { return S_; }
+
+ protected:
+  const Eigen::MatrixXd& sigma_factor() const override { return S_; }
+  void save_covariance() override { saved_S_ = S_; }
+  void restore_covariance() override { S_ = saved_S_; }
+  bool predict_covariance(const PropagatedCameras& cams, const SigmaWeights& w, std::string* why) override;
+  bool update_state(const MeasurementDeviations& d, const SigmaWeights& w, const Eigen::VectorXd& innovation,
+                    std::string* why) override;
+
+  // S_y = qr([√W (ζ±i − ref); σ I]) with the W0 term: the factor of P_yy.
+  bool innovation_factor(const MeasurementDeviations& d, const SigmaWeights& w, Eigen::MatrixXd* Sy,
+                         std::string* why) const;
+
+  Eigen::MatrixXd S_, saved_S_;
+};
+
+}  // namespace srslam

@@ -1,0 +1,29 @@
+#pragma once
+// The plain UKF, the paper's O(N³) baseline: a dense covariance, and a (semidefinite-safe)
+// Cholesky factorisation after every step for the next sigma points. The upper factor in
+// the same state order makes its sigma points those of the SRUKF.
+#include "local/unscented_filter.hpp"
+
+namespace srslam {
+
+class UkfFilter final : public UnscentedFilter {
+ public:
+  UkfFilter(const PinholeRadTanCamera& camera, const FilterOptions& options)
+      : UnscentedFilter("ukf", camera, options) {}
+  Eigen::MatrixXd covariance() const override { return P_; }
+  void initialise(const FilterState& state, const Eigen::MatrixXd& covariance) override;
+
+ protected:
+  const Eigen::MatrixXd& sigma_factor() const override { return S_; }
+  void save_covariance() override { saved_P_ = P_, saved_S_ = S_; }
+  void restore_covariance() override { P_ = saved_P_, S_ = saved_S_; }
+  bool predict_covariance(const PropagatedCameras& cams, const SigmaWeights& w, std::string* why) override;
+  bool update_state(const MeasurementDeviations& d, const SigmaWeights& w, const Eigen::VectorXd& innovation,
+                    std::string* why) override;
+
+ private:
+  bool refactor(std::string* why);
+  Eigen::MatrixXd P_, S_, saved_P_, saved_S_;
+};
+
+}  // namespace srslam

@@ -1,0 +1,21 @@
+include(GoogleTest)
+
+# One test executable per module under test; gtest_discover_tests registers each TEST with ctest.
+function(srslam_test name)
+  add_executable(${name} ${name}.cpp ${ARGN})
+  target_link_libraries(${name} PRIVATE srslam_apps GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE SRSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                             SRSLAM_BINARY="$<TARGET_FILE:srslam>")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+endfunction()
+
+srslam_test(test_geometry)
+srslam_test(test_camera)
+srslam_test(test_calibration_io)
+srslam_test(test_trajectory_metrics)
+srslam_test(test_synthetic_world)
+srslam_test(test_dataset_io)
+srslam_test(test_config)
+srslam_test(test_cli)
+add_dependencies(test_cli srslam)  # runs the built executable
+srslam_test(test_filter_identity)

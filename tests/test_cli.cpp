@@ -1,0 +1,234 @@
+// The srslam executable as a user meets it: every bad input ends the process normally with a
+// non-zero code and exactly one line on stderr that names the file, key or option at fault.
+#include <fcntl.h>
+#include <spawn.h>
+#include <stdlib.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+extern char** environ;
+
+namespace srslam {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct RunResult {
+  bool exited = false;  // false: killed by a signal (or could not be started)
+  int code = -1;
+  std::string out, err;
+};
+
+std::string slurp(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// "one line": non-empty, ends in a newline and holds no other.
+::testing::AssertionResult is_one_line(const std::string& text) {
+  if (text.empty()) return ::testing::AssertionFailure() << "stderr is empty";
+  if (text.back() != '\n' || text.find('\n') != text.size() - 1)
+    return ::testing::AssertionFailure() << "stderr is not exactly one line:\n" << text;
+  if (text.rfind("srslam: error: ", 0) != 0)
+    return ::testing::AssertionFailure() << "stderr does not start with 'srslam: error: ': " << text;
+  return ::testing::AssertionSuccess();
+}
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string pattern = (fs::temp_directory_path() / "srslam_cli_XXXXXX").string();
+    ASSERT_NE(mkdtemp(pattern.data()), nullptr);
+    dir_ = pattern;
+  }
+  void TearDown() override {
+    std::error_code ignored;
+    fs::remove_all(dir_, ignored);
+  }
+
+  // Runs SRSLAM_BINARY with exactly these arguments (no shell), stdout and stderr to files.
+  RunResult run(const std::vector<std::string>& args) {
+    const int n = ++runs_;
+    const std::string out_path = (dir_ / ("stdout_" + std::to_string(n))).string();
+    const std::string err_path = (dir_ / ("stderr_" + std::to_string(n))).string();
+    std::vector<std::string> argv_text{SRSLAM_BINARY};
+    argv_text.insert(argv_text.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (std::string& a : argv_text) argv.push_back(a.data());
+    argv.push_back(nullptr);
+
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
+    posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    pid_t pid = 0;
+    RunResult r;
+    const int spawned = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    EXPECT_EQ(spawned, 0) << "cannot start " << SRSLAM_BINARY;
+    if (spawned != 0) return r;
+    int status = 0;
+    pid_t waited = 0;
+    do {
+      waited = waitpid(pid, &status, 0);
+    } while (waited < 0 && errno == EINTR);
+    EXPECT_EQ(waited, pid);
+    if (waited != pid) return r;
+    r.exited = WIFEXITED(status);
+    r.code = r.exited ? WEXITSTATUS(status) : -1;
+    if (WIFSIGNALED(status)) ADD_FAILURE() << "srslam killed by signal " << WTERMSIG(status);
+    r.out = slurp(out_path);
+    r.err = slurp(err_path);
+    return r;
+  }
+
+  // Checks the failure shape and that the message mentions every one of `names`.
+  void expect_failure_naming(const std::vector<std::string>& args, const std::vector<std::string>& names) {
+    std::string shown;
+    for (const std::string& a : args) shown += " " + a;
+    SCOPED_TRACE("srslam" + shown);
+    const RunResult r = run(args);
+    ASSERT_TRUE(r.exited);
+    EXPECT_NE(r.code, 0);
+    EXPECT_TRUE(is_one_line(r.err));
+    for (const std::string& name : names) EXPECT_NE(r.err.find(name), std::string::npos) << "no '" << name << "' in: " << r.err;
+  }
+
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+
+  // A small valid dataset in DIR/name; returns its folder.
+  std::string simulate(const std::string& name) {
+    const std::string out = path(name);
+    const RunResult r = run({"simulate", "--scenario", "tumble", "--frames", "60", "--seed", "5", "--out", out});
+    EXPECT_TRUE(r.exited);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(r.err, "");
+    return out;
+  }
+
+  fs::path dir_;
+  int runs_ = 0;
+};
+
+TEST_F(Cli, HelpListsSubcommands) {
+  const RunResult r = run({"--help"});
+  ASSERT_TRUE(r.exited);
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("simulate"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("eval"), std::string::npos) << r.out;
+  EXPECT_EQ(r.err, "");
+}
+
+TEST_F(Cli, UnknownSubcommand) { expect_failure_naming({"bogus"}, {"'bogus'", "simulate", "eval"}); }
+
+TEST_F(Cli, NoSubcommand) { expect_failure_naming({}, {"subcommand"}); }
+
+TEST_F(Cli, SimulateUnknownOption) {
+  expect_failure_naming({"simulate", "--bogus"}, {"--bogus"});
+  expect_failure_naming({"simulate", "--scenario", "grid", "--out", path("d"), "--bogus"}, {"--bogus"});
+  EXPECT_FALSE(fs::exists(path("d")));
+}
+
+TEST_F(Cli, SimulateBadNumber) {
+  expect_failure_naming({"simulate", "--scenario", "grid", "--frames", "abc", "--out", path("d")}, {"--frames"});
+}
+
+TEST_F(Cli, UnknownScenarioListsKnownOnes) {
+  expect_failure_naming({"simulate", "--scenario", "nosuch", "--out", path("d")},
+                        {"'nosuch'", "grid", "tumble", "loop", "figure8"});
+  EXPECT_FALSE(fs::exists(path("d")));
+}
+
+TEST_F(Cli, SimulateUnwritableOutput) {
+  expect_failure_naming({"simulate", "--scenario", "grid", "--frames", "5", "--out", "/proc/forbidden/x"},
+                        {"/proc/forbidden/x"});
+}
+
+TEST_F(Cli, EvalMissingGroundTruth) {
+  const std::string d = simulate("d");
+  const std::string missing = path("no_such_gt.txt");
+  expect_failure_naming({"eval", "--gt", missing, "--est", d + "/groundtruth.txt"}, {missing});
+}
+
+TEST_F(Cli, EvalMalformedEstimate) {
+  const std::string est = path("est.txt");
+  std::ofstream(est) << "# estimate\n"
+                        "0.0 0 0 0 0 0 0 1\n"
+                        "0.1 1 0 0 0 0 0\n"  // 7 fields
+                        "0.2 2 0 0 0 0 0 1\n";
+  const std::string d = simulate("d");
+  expect_failure_naming({"eval", "--gt", d + "/groundtruth.txt", "--est", est}, {est + ":3"});
+}
+
+TEST_F(Cli, EvalUnknownAlignment) {
+  const std::string d = simulate("d");
+  const std::string gt = d + "/groundtruth.txt";
+  expect_failure_naming({"eval", "--gt", gt, "--est", gt, "--align", "affine"}, {"--align", "'affine'"});
+}
+
+TEST_F(Cli, EvalNoSharedTimestamps) {
+  const std::string d = simulate("d");
+  const std::string est = path("shifted.txt");
+  {
+    std::ofstream out(est);
+    for (int i = 0; i < 20; ++i) out << 1000.0 + i << " " << i << " 0 0 0 0 0 1\n";
+  }
+  expect_failure_naming({"eval", "--gt", d + "/groundtruth.txt", "--est", est}, {"timestamp"});
+}
+
+TEST_F(Cli, SimulateThenEvalAgainstItself) {
+  const std::string d = simulate("d");
+  for (const char* file : {"calib.yaml", "groundtruth.txt", "observations.txt", "landmarks.txt"})
+    EXPECT_TRUE(fs::exists(d + "/" + file)) << file;
+  const std::string json_path = path("metrics.json");
+  const RunResult r =
+      run({"eval", "--gt", d + "/groundtruth.txt", "--est", d + "/groundtruth.txt", "--json", json_path});
+  ASSERT_TRUE(r.exited);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err, "");
+  nlohmann::json j;
+  ASSERT_NO_THROW(j = nlohmann::json::parse(slurp(json_path))) << slurp(json_path);
+  for (const char* key : {"ate_rmse", "ate_mean", "ate_median", "ate_max", "ate_percent_of_path", "path_length",
+                          "scale", "rpe_trans_rmse", "rpe_rot_deg_rmse", "matched_poses"}) {
+    ASSERT_TRUE(j.contains(key)) << key << " missing from " << j.dump();
+    EXPECT_TRUE(j[key].is_number()) << key << " in " << j.dump();
+  }
+  EXPECT_LE(j["ate_rmse"].get<double>(), 1e-9);
+  EXPECT_NEAR(j["scale"].get<double>(), 1.0, 1e-9);
+  EXPECT_EQ(j["matched_poses"].get<long>(), 60);
+  EXPECT_GT(j["path_length"].get<double>(), 0.0);
+}
+
+TEST_F(Cli, SimulateIsDeterministic) {
+  const std::string a = simulate("a");
+  const std::string b = simulate("b");
+  std::vector<std::string> names_a, names_b;
+  for (const auto& entry : fs::directory_iterator(a)) names_a.push_back(entry.path().filename().string());
+  for (const auto& entry : fs::directory_iterator(b)) names_b.push_back(entry.path().filename().string());
+  std::sort(names_a.begin(), names_a.end());
+  std::sort(names_b.begin(), names_b.end());
+  ASSERT_EQ(names_a, names_b);
+  ASSERT_GE(names_a.size(), 4u);
+  for (const std::string& name : names_a) {
+    const std::string content = slurp(a + "/" + name);
+    EXPECT_FALSE(content.empty()) << name;
+    EXPECT_TRUE(content == slurp(b + "/" + name)) << name << " differs between two runs with the same seed";
+  }
+}
+
+}  // namespace
+}  // namespace srslam
