@@ -1,6 +1,7 @@
 // srslam: parse the command line, run one subcommand, turn every input error into one line
 // on stderr and a non-zero exit.
 #include <CLI/CLI.hpp>
+#include <Eigen/Core>
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -38,6 +39,9 @@ std::string parse_error_text(const CLI::App& app, const CLI::ParseError& e) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Parallelism lives at the sigma-point level (OpenMP); Eigen's own GEMM threading would
+  // compete with it and measured slower here (ARCHITECTURE.md, build notes).
+  Eigen::setNbThreads(1);
   CLI::App app{"srslam: hierarchical submap monocular SLAM with a square-root UKF"};
   app.require_subcommand(1);
   srslam::add_simulate_command(app);

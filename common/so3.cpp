@@ -15,7 +15,7 @@ namespace {
 constexpr double kTinyAngle = 1e-4;
 constexpr double kSmallAngle = 0.1;
 
-// sin θ / θ: sin is accurate near 0, so only θ = 0 itself needs the series.
+// sin θ / θ: no cancellation, only the 0/0 at θ = 0; below kTinyAngle two terms are exact.
 double sin_over_angle(double theta) {
   if (theta < kTinyAngle) return 1.0 - theta * theta / 6.0;
   return std::sin(theta) / theta;

@@ -30,24 +30,51 @@ struct SemiseparableFactor {
   MatrixXd Z;
 };
 
-// Downdates the M×M factor F by a (FᵀF ← FᵀF − aaᵀ) from the already solved w = F⁻ᵀa and
-// δ = √(1 − wᵀw) > 0, LINPACK's dchdd: rotations in the planes (i, M) for i = M−1 … 0 take
-// [w; δ] to e_M and [F; 0] to [F'; aᵀ]. Each rotated diagonal is c_i·F_ii with c_i > 0, so F
-// stays positive: once δ > 0 this step cannot fail, and it reuses w instead of re-solving.
-void downdate_small_factor(MatrixXd& F, const VectorXd& w, double delta, VectorXd& spill) {
-  const Index m = F.rows();
+// The M×M factor is kept transposed, L = Fᵀ (lower, column-major), so that the rows of F the
+// forward pass works on are contiguous columns; M is 12–60, where the per-call overhead of
+// Eigen's blocked triangular solvers would dominate the O(M²) work.
+
+// w = F⁻ᵀa = L⁻¹a by column-oriented forward substitution.
+void solve_lower(const MatrixXd& L, VectorXd& w) {
+  const Index m = L.rows();
+  for (Index i = 0; i < m; ++i) {
+    w(i) /= L(i, i);
+    const Index below = m - i - 1;
+    if (below > 0) w.segment(i + 1, below) -= w(i) * L.col(i).segment(i + 1, below);
+  }
+}
+
+// z = F⁻¹w = L⁻ᵀw by dot-product back substitution.
+void solve_lower_transposed(const MatrixXd& L, VectorXd& z) {
+  const Index m = L.rows();
+  for (Index i = m - 1; i >= 0; --i) {
+    const Index below = m - i - 1;
+    if (below > 0) z(i) -= L.col(i).segment(i + 1, below).dot(z.segment(i + 1, below));
+    z(i) /= L(i, i);
+  }
+}
+
+// Downdates F = Lᵀ by a (FᵀF ← FᵀF − aaᵀ) from the already solved w = F⁻ᵀa and δ = √(1 − wᵀw)
+// > 0, LINPACK's dchdd: rotations in the planes (i, M) for i = M−1 … 0 take [w; δ] to e_M and
+// [F; 0] to [F'; aᵀ]. Each rotated diagonal is c_i·F_ii with c_i > 0, so F stays positive:
+// once δ > 0 this step cannot fail, and it reuses w instead of solving again. The running
+// α stays in (0, 1] and |w_i| < 1, so √(α² + w_i²) needs no hypot.
+void downdate_small_factor(MatrixXd& L, const VectorXd& w, double delta, VectorXd& spill) {
+  const Index m = L.rows();
   spill.setZero();
   double alpha = delta;
   for (Index i = m - 1; i >= 0; --i) {
-    const double h = std::hypot(alpha, w(i));
+    const double h = std::sqrt(alpha * alpha + w(i) * w(i));
     const double c = alpha / h;
     const double s = w(i) / h;
     alpha = h;
+    double* f = L.col(i).data();
+    double* x = spill.data();
     for (Index k = i; k < m; ++k) {
-      const double f = F(i, k);
-      const double x = spill(k);
-      F(i, k) = c * f - s * x;
-      spill(k) = s * f + c * x;
+      const double f_k = f[k];
+      const double x_k = x[k];
+      f[k] = c * f_k - s * x_k;
+      x[k] = s * f_k + c * x_k;
     }
   }
 }
@@ -59,24 +86,23 @@ FactorStatus semiseparable_generators(const MatrixXd& A, SemiseparableFactor* ou
   const Index m = A.cols();
   out->delta.resize(n);
   out->Z.resize(n, m);
-  MatrixXd F = MatrixXd::Identity(m, m);
+  MatrixXd L = MatrixXd::Identity(m, m);
   VectorXd w(m);
   VectorXd z(m);
   VectorXd spill(m);
   for (Index j = 0; j < n; ++j) {
     w = A.row(j).transpose();
-    F.triangularView<Eigen::Upper>().transpose().solveInPlace(w);
+    solve_lower(L, w);
     const double w_norm = w.norm();
     // (1 − ‖w‖)(1 + ‖w‖) keeps the relative accuracy of δ² near the failure point.
     const double delta2 = (1.0 - w_norm) * (1.0 + w_norm);
     if (!(delta2 > 0.0) || !std::isfinite(delta2)) return FactorStatus::failure(j);
     const double delta = std::sqrt(delta2);
     z = w;
-    F.triangularView<Eigen::Upper>().solveInPlace(z);
+    solve_lower_transposed(L, z);
     out->delta(j) = delta;
     out->Z.row(j) = (-1.0 / delta) * z.transpose();
-    downdate_small_factor(F, w, delta, spill);
-    if (!std::isfinite(F.diagonal().minCoeff())) return FactorStatus::failure(j);
+    downdate_small_factor(L, w, delta, spill);
   }
   return FactorStatus::success();
 }

@@ -19,18 +19,19 @@ bool predict_structured(Eigen::MatrixXd* S_ptr, const PropagatedCameras& pc, con
   Y.topRows(c) = h * ((pc.plus.topRows(c) + pc.minus.topRows(c)).rowwise() - 2.0 * ref.transpose());
   Y.middleRows(c, La - c) = h * (pc.plus.bottomRows(La - c) - pc.minus.bottomRows(La - c));
   Y.bottomRows(La - c) = h * ((pc.plus.bottomRows(La - c) + pc.minus.bottomRows(La - c)).rowwise() - 2.0 * ref.transpose());
-  S.topRightCorner(c, kCameraDim) = X;
-  S.bottomLeftCorner(kCameraDim, c).setZero();
-  S.bottomRightCorner(kCameraDim, kCameraDim) = qr_upper_factor(Y);
+  Eigen::MatrixXd R_Y = qr_upper_factor(Y);
   if (w.w_cov0 != 0.0) {
     // The central point's deviation has a zero map part, so only the camera block changes.
     Eigen::VectorXd e0 = pc.center - pc.mean;
-    const FactorStatus s = update_weighted_rank1(S.bottomRightCorner(kCameraDim, kCameraDim), e0, w.w_cov0);
+    const FactorStatus s = update_weighted_rank1(R_Y, e0, w.w_cov0);
     if (!s.ok) {
       *why = "predict: W0 downdate failed at camera row " + std::to_string(s.failed_index);
       return false;
     }
   }
+  S.topRightCorner(c, kCameraDim) = X;
+  S.bottomLeftCorner(kCameraDim, c).setZero();
+  S.bottomRightCorner(kCameraDim, kCameraDim) = R_Y;
   return true;
 }
 
@@ -46,13 +47,21 @@ bool SrukfFilter::update_state(const MeasurementDeviations& d, const SigmaWeight
   const Eigen::MatrixXd A =
       Sy.triangularView<Eigen::Upper>().solve<Eigen::OnTheRight>((w.gamma * w.w_i) * d.difference);
   const Eigen::VectorXd t = Sy.transpose().triangularView<Eigen::Lower>().solve(innov);
-  state_.x.noalias() += S_.transpose() * (A * t);
-  const FactorStatus s = options_.blocked_update ? downdate_rank_m_blocked(S_, A, options_.update_block_rows)
-                                                 : downdate_rank_m_sequential(S_, S_.transpose() * A);
+  // The mean needs the prior factor, so its increment is taken before the downdate.
+  const Eigen::VectorXd dx = S_.transpose().triangularView<Eigen::Lower>() * (A * t);
+  FactorStatus s;
+  if (options_.blocked_update) {
+    s = downdate_rank_m_blocked(S_, A, options_.update_block_rows);  // leaves S_ unchanged on failure
+  } else {
+    Eigen::MatrixXd S = S_;
+    s = downdate_rank_m_sequential(S, S_.transpose() * A);
+    if (s.ok) S_ = std::move(S);
+  }
   if (!s.ok) {
     *why = "update: downdate failed at row " + std::to_string(s.failed_index);
     return false;
   }
+  state_.x += dx;
   return true;
 }
 

@@ -22,16 +22,17 @@ bool SrukfDenseFilter::predict_covariance(const PropagatedCameras& pc, const Sig
   B.block(La, 0, N, c) = -(sw * w.gamma) * S_.leftCols(c);
   B.topRightCorner(La, kCameraDim) = sw * (pc.plus.rowwise() - ref.transpose());
   B.bottomRightCorner(La, kCameraDim) = sw * (pc.minus.rowwise() - ref.transpose());
-  S_ = qr_upper_factor(B);
+  Eigen::MatrixXd S = qr_upper_factor(B);
   if (w.w_cov0 != 0.0) {
     Eigen::VectorXd e0 = Eigen::VectorXd::Zero(N);
     e0.tail<12>() = pc.center - pc.mean;
-    const FactorStatus s = update_weighted_rank1(S_, e0, w.w_cov0);
+    const FactorStatus s = update_weighted_rank1(S, e0, w.w_cov0);
     if (!s.ok) {
       *why = "predict: W0 downdate failed at row " + std::to_string(s.failed_index);
       return false;
     }
   }
+  S_ = std::move(S);
   return true;
 }
 
@@ -63,12 +64,14 @@ bool SrukfDenseFilter::update_state(const MeasurementDeviations& d, const SigmaW
   const Eigen::MatrixXd Pxy = (w.gamma * w.w_i) * (S_.transpose() * d.difference);
   Eigen::MatrixXd U = Sy.triangularView<Eigen::Upper>().solve<Eigen::OnTheRight>(Pxy);
   const Eigen::VectorXd t = Sy.transpose().triangularView<Eigen::Lower>().solve(innov);
-  state_.x.noalias() += U * t;
-  const FactorStatus s = downdate_rank_m_sequential(S_, U);
+  Eigen::MatrixXd S = S_;  // the sequential downdate fails part-way, after changing rows
+  const FactorStatus s = downdate_rank_m_sequential(S, U);
   if (!s.ok) {
     *why = "update: downdate failed at row " + std::to_string(s.failed_index);
     return false;
   }
+  S_ = std::move(S);
+  state_.x.noalias() += U * t;
   return true;
 }
 

@@ -16,8 +16,6 @@ class SrukfDenseFilter : public UnscentedFilter {
 
  protected:
   const Eigen::MatrixXd& sigma_factor() const override { return S_; }
-  void save_covariance() override { saved_S_ = S_; }
-  void restore_covariance() override { S_ = saved_S_; }
   bool predict_covariance(const PropagatedCameras& cams, const SigmaWeights& w, std::string* why) override;
   bool update_state(const MeasurementDeviations& d, const SigmaWeights& w, const Eigen::VectorXd& innovation,
                     std::string* why) override;
@@ -26,7 +24,7 @@ class SrukfDenseFilter : public UnscentedFilter {
   bool innovation_factor(const MeasurementDeviations& d, const SigmaWeights& w, Eigen::MatrixXd* Sy,
                          std::string* why) const;
 
-  Eigen::MatrixXd S_, saved_S_;
+  Eigen::MatrixXd S_;
 };
 
 }  // namespace srslam

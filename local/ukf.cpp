@@ -9,15 +9,20 @@ namespace srslam {
 
 void UkfFilter::initialise(const FilterState& state, const Eigen::MatrixXd& P) {
   state_ = state;
-  P_ = P;
   std::string why;
-  if (!refactor(&why)) throw InputError("ukf: initial covariance is not positive semidefinite (" + why + ")");
+  if (!accept(P, &why)) throw InputError("ukf: initial covariance is not positive semidefinite (" + why + ")");
 }
 
-bool UkfFilter::refactor(std::string* why) {
-  const FactorStatus s = cholesky_upper_semidefinite(P_, &S_);
-  if (!s.ok) *why = "covariance indefinite at pivot " + std::to_string(s.failed_index);
-  return s.ok;
+bool UkfFilter::accept(Eigen::MatrixXd P_new, std::string* why) {
+  Eigen::MatrixXd S_new;
+  const FactorStatus s = cholesky_upper_semidefinite(P_new, &S_new);
+  if (!s.ok) {
+    *why = "covariance indefinite at pivot " + std::to_string(s.failed_index);
+    return false;
+  }
+  P_ = std::move(P_new);
+  S_ = std::move(S_new);
+  return true;
 }
 
 bool UkfFilter::predict_covariance(const PropagatedCameras& pc, const SigmaWeights& w, std::string* why) {
@@ -29,13 +34,14 @@ bool UkfFilter::predict_covariance(const PropagatedCameras& pc, const SigmaWeigh
   Dm.topLeftCorner(N, c) = -w.gamma * S_.leftCols(c);
   Dp.rightCols(kCameraDim) = pc.plus.rowwise() - ref.transpose();
   Dm.rightCols(kCameraDim) = pc.minus.rowwise() - ref.transpose();
-  P_.noalias() = w.w_i * (Dp.transpose() * Dp);
-  P_.noalias() += w.w_i * (Dm.transpose() * Dm);
+  Eigen::MatrixXd P(N, N);
+  P.noalias() = w.w_i * (Dp.transpose() * Dp);
+  P.noalias() += w.w_i * (Dm.transpose() * Dm);
   if (w.w_cov0 != 0.0) {
     const Vector12d e0 = pc.center - pc.mean;
-    P_.bottomRightCorner<12, 12>() += w.w_cov0 * e0 * e0.transpose();
+    P.bottomRightCorner<12, 12>() += w.w_cov0 * e0 * e0.transpose();
   }
-  return refactor(why);
+  return accept(std::move(P), why);
 }
 
 bool UkfFilter::update_state(const MeasurementDeviations& d, const SigmaWeights& w, const Eigen::VectorXd& innov,
@@ -50,10 +56,11 @@ bool UkfFilter::update_state(const MeasurementDeviations& d, const SigmaWeights&
   }
   const Eigen::MatrixXd Pxy = (w.gamma * w.w_i) * (S_.transpose() * d.difference);
   const Eigen::MatrixXd Kt = llt.solve(Pxy.transpose());  // Kᵀ = P_yy⁻¹ P_yx
+  Eigen::MatrixXd P = P_;
+  P.noalias() -= Pxy * Kt;
+  if (!accept(0.5 * (P + P.transpose()), why)) return false;
   state_.x.noalias() += Kt.transpose() * innov;
-  P_.noalias() -= Pxy * Kt;
-  P_ = 0.5 * (P_ + P_.transpose()).eval();
-  return refactor(why);
+  return true;
 }
 
 }  // namespace srslam

@@ -15,15 +15,14 @@ class UkfFilter final : public UnscentedFilter {
 
  protected:
   const Eigen::MatrixXd& sigma_factor() const override { return S_; }
-  void save_covariance() override { saved_P_ = P_, saved_S_ = S_; }
-  void restore_covariance() override { P_ = saved_P_, S_ = saved_S_; }
   bool predict_covariance(const PropagatedCameras& cams, const SigmaWeights& w, std::string* why) override;
   bool update_state(const MeasurementDeviations& d, const SigmaWeights& w, const Eigen::VectorXd& innovation,
                     std::string* why) override;
 
  private:
-  bool refactor(std::string* why);
-  Eigen::MatrixXd P_, S_, saved_P_, saved_S_;
+  // Takes P_new (and its factor) only if it factors.
+  bool accept(Eigen::MatrixXd P_new, std::string* why);
+  Eigen::MatrixXd P_, S_;
 };
 
 }  // namespace srslam

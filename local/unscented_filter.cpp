@@ -8,14 +8,12 @@ template <typename Attempt>
 StepResult UnscentedFilter::run_with_recovery(StepForm form, Attempt attempt) {
   const Eigen::VectorXd x0 = state_.x;
   const Eigen::Matrix3d R0 = state_.R_E;
-  save_covariance();
   StepResult r;
   std::string why;
   if (form != StepForm::central) {
     if (attempt(false, &why)) return r;
     state_.x = x0;
     state_.R_E = R0;
-    restore_covariance();
   }
   r.recovered = true;
   r.what = form == StepForm::central ? "central form requested" : why;

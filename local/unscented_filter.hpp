@@ -18,10 +18,9 @@ class UnscentedFilter : public Filter {
  protected:
   // Upper S with SᵀS = P, the source of the sigma points.
   virtual const Eigen::MatrixXd& sigma_factor() const = 0;
-  virtual void save_covariance() = 0;
-  virtual void restore_covariance() = 0;
-  // New covariance from the propagated cameras (the mean is set by the caller). False: the
-  // configured form failed numerically; `why` says where.
+  // Both steps are transactional: on failure (false, `why` says where) the covariance is left
+  // as it was, so a recovery needs no copy of an N × N matrix.
+  // New covariance from the propagated cameras (the mean is set by the caller).
   virtual bool predict_covariance(const PropagatedCameras& cams, const SigmaWeights& w, std::string* why) = 0;
   // Mean and covariance after the update with these deviations and innovation z − ȳ.
   virtual bool update_state(const MeasurementDeviations& d, const SigmaWeights& w, const Eigen::VectorXd& innovation,
