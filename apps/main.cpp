@@ -2,6 +2,8 @@
 // on stderr and a non-zero exit.
 #include <CLI/CLI.hpp>
 #include <Eigen/Core>
+#include <malloc.h>
+#include <xmmintrin.h>
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -42,6 +44,13 @@ int main(int argc, char** argv) {
   // Parallelism lives at the sigma-point level (OpenMP); Eigen's own GEMM threading would
   // compete with it and measured slower here (ARCHITECTURE.md, build notes).
   Eigen::setNbThreads(1);
+  // Flush denormals to zero: the factor's far off-diagonal entries decay through the
+  // subnormal range in the first frames, where each operation on them costs ~100 cycles.
+  _mm_setcsr(_mm_getcsr() | 0x8040);
+  // The filters' temporaries are a few hundred kB to a few MB, allocated and freed every
+  // frame; served by mmap they would be page-faulted and zeroed anew each time.
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
   CLI::App app{"srslam: hierarchical submap monocular SLAM with a square-root UKF"};
   app.require_subcommand(1);
   srslam::add_simulate_command(app);

@@ -112,6 +112,16 @@ class PinholeRadTanCamera {
   // True when uv is at least margin_px from the centres of the outermost pixels, i.e. inside
   // [margin, width - 1 - margin] x [margin, height - 1 - margin]; margin 0 keeps bilinear
   // interpolation inside the image. NaN coordinates are outside.
+  // The sigma-point hot path: inline and without Jacobians; the same pixels as project().
+  bool project_fast(const Eigen::Vector3d& Xc, Eigen::Vector2d* uv) const {
+    if (!(Xc.z() > kMinDepth)) return false;
+    const double X[3] = {Xc.x(), Xc.y(), Xc.z()};
+    const double x = X[0] / X[2], y = X[1] / X[2];
+    if (!(x * x + y * y <= max_valid_radius2_)) return false;
+    project_pinhole_radtan(pinhole4_, dist5_, X, uv->data());
+    return true;
+  }
+
   bool is_in_image(const Eigen::Vector2d& uv, double margin_px = 0) const;
 
  private:

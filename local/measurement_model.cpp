@@ -17,22 +17,11 @@ Eigen::Vector3d entry_to_point(MapEntryKind kind, const double* e) {
   return Eigen::Vector3d(e[3], e[4], e[5]) + inverse_depth_ray(e[0], e[1]) / e[2];
 }
 
-namespace {
-
-// Inverse-depth points are projected in the ρ-scaled form h = Rᵀ(ρ(T_FO − r) + m), which stays
-// finite for points at infinity (ρ → 0); the projection is blind to the positive scale.
-Eigen::Vector3d camera_frame_point(const Eigen::Matrix3d& R, const Eigen::Vector3d& r, MapEntryKind kind,
-                                   const double* e, Eigen::Matrix<double, 3, 2>* Jm) {
-  if (kind == MapEntryKind::xyz) return R.transpose() * (Eigen::Vector3d(e[0], e[1], e[2]) - r);
-  const Eigen::Vector3d m = inverse_depth_ray(e[0], e[1], Jm);
-  return R.transpose() * (e[2] * (Eigen::Vector3d(e[3], e[4], e[5]) - r) + m);
-}
-
-}  // namespace
-
 bool project_entry(const PinholeRadTanCamera& camera, const Eigen::Matrix3d& R, const Eigen::Vector3d& r,
                    MapEntryKind kind, const double* entry, Eigen::Vector2d* uv) {
-  return camera.project(camera_frame_point(R, r, kind, entry, nullptr), uv);
+  const Eigen::Vector3d ray =
+      kind == MapEntryKind::xyz ? Eigen::Vector3d::Zero() : inverse_depth_ray(entry[0], entry[1]);
+  return camera.project_fast(camera_frame_point(R, r, kind, entry, ray), uv);
 }
 
 bool predict_pixel(const PinholeRadTanCamera& camera, const Eigen::Matrix3d& R_E, const CameraPose& pose,
@@ -41,7 +30,9 @@ bool predict_pixel(const PinholeRadTanCamera& camera, const Eigen::Matrix3d& R_E
   Eigen::Matrix3d Jr;
   const Eigen::Matrix3d R = R_E * SO3::exp(pose.dphi, J_pose ? &Jr : nullptr).matrix();
   Eigen::Matrix<double, 3, 2> Jm;
-  const Eigen::Vector3d h = camera_frame_point(R, pose.r, kind, e, J_entry ? &Jm : nullptr);
+  const Eigen::Vector3d ray =
+      kind == MapEntryKind::xyz ? Eigen::Vector3d::Zero() : inverse_depth_ray(e[0], e[1], &Jm);
+  const Eigen::Vector3d h = camera_frame_point(R, pose.r, kind, e, ray);
   Eigen::Matrix<double, 2, 3> Jp;
   if (!camera.project(h, uv, (J_pose || J_entry) ? &Jp : nullptr)) return false;
   const double scale_r = kind == MapEntryKind::xyz ? 1.0 : e[2];

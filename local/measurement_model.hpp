@@ -27,6 +27,15 @@ bool predict_pixel(const PinholeRadTanCamera& camera, const Eigen::Matrix3d& R_E
                    MapEntryKind kind, const double* entry, Eigen::Vector2d* uv, Matrix2x6d* J_pose = nullptr,
                    Matrix2x6d* J_entry = nullptr);
 
+// The point in the camera frame, up to a positive scale. Inverse-depth points use the
+// ρ-scaled form h = Rᵀ(ρ(T_FO − r) + m), which stays finite for points at infinity (ρ → 0);
+// the projection is blind to the scale. `ray` is m(θ) for inverse depth (unused for XYZ).
+inline Eigen::Vector3d camera_frame_point(const Eigen::Matrix3d& R, const Eigen::Vector3d& r, MapEntryKind kind,
+                                          const double* e, const Eigen::Vector3d& ray) {
+  if (kind == MapEntryKind::xyz) return R.transpose() * (Eigen::Vector3d(e[0], e[1], e[2]) - r);
+  return R.transpose() * (e[2] * (Eigen::Vector3d(e[3], e[4], e[5]) - r) + ray);
+}
+
 // The sigma-point path: the rotation R = R_E Exp(δφ) is computed once per sigma point by the
 // caller and shared by every target, which is most of the cost of a projection.
 bool project_entry(const PinholeRadTanCamera& camera, const Eigen::Matrix3d& R, const Eigen::Vector3d& r,

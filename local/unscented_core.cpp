@@ -50,6 +50,30 @@ SigmaProjections project_sigma_points(const PinholeRadTanCamera& camera, const F
   p.minus.setZero(N, 2 * T);
   std::vector<char> bad(static_cast<size_t>(T) * static_cast<size_t>(N + 1), 0);
 
+  // What every sigma point shares: each target's mean entry and, for inverse depth, its ray.
+  // A row perturbs an entry only where the (upper) factor row reaches into it.
+  struct TargetAtMean {
+    MapEntryKind kind = MapEntryKind::xyz;
+    Eigen::Index offset = -1, dim = 0;  // offset −1: a known point
+    double entry[6] = {0, 0, 0, 0, 0, 0};
+    Eigen::Vector3d ray = Eigen::Vector3d::Zero();
+  };
+  std::vector<TargetAtMean> at_mean(static_cast<size_t>(T));
+  for (Eigen::Index t = 0; t < T; ++t) {
+    const MeasurementTarget& tg = targets[static_cast<size_t>(t)];
+    TargetAtMean& a = at_mean[static_cast<size_t>(t)];
+    if (tg.kind == MeasurementTarget::Kind::known_point) {
+      for (int k = 0; k < 3; ++k) a.entry[k] = tg.known_point(k);
+    } else {
+      const MapEntry& e = st.layout.entries[tg.entry];
+      a.kind = e.kind;
+      a.offset = e.offset;
+      a.dim = entry_dim(e.kind);
+      for (Eigen::Index k = 0; k < a.dim; ++k) a.entry[k] = st.x(e.offset + k);
+      if (a.kind == MapEntryKind::inverse_depth) a.ray = inverse_depth_ray(a.entry[0], a.entry[1]);
+    }
+  }
+
   // One sigma point (row i, sign s; i = N is the centre) against every target.
   const auto project_row = [&](Eigen::Index i, double s, Eigen::Ref<Eigen::VectorXd> out) {
     const double g = i < N ? s * gamma : 0.0;
@@ -60,19 +84,19 @@ SigmaProjections project_sigma_points(const PinholeRadTanCamera& camera, const F
     }
     const Eigen::Matrix3d R = st.R_E * SO3::exp(dphi).matrix();
     for (Eigen::Index t = 0; t < T; ++t) {
-      const MeasurementTarget& tg = targets[static_cast<size_t>(t)];
-      double entry[6];
-      MapEntryKind kind = MapEntryKind::xyz;
-      if (tg.kind == MeasurementTarget::Kind::known_point) {
-        for (int k = 0; k < 3; ++k) entry[k] = tg.known_point(k);
+      const TargetAtMean& a = at_mean[static_cast<size_t>(t)];
+      Eigen::Vector3d h;
+      if (i < N && a.offset >= 0 && i < a.offset + a.dim) {
+        double entry[6];
+        for (Eigen::Index k = 0; k < a.dim; ++k) entry[k] = a.entry[k] + g * S(i, a.offset + k);
+        const Eigen::Vector3d ray =
+            a.kind == MapEntryKind::xyz ? Eigen::Vector3d::Zero() : inverse_depth_ray(entry[0], entry[1]);
+        h = camera_frame_point(R, r, a.kind, entry, ray);
       } else {
-        const MapEntry& e = st.layout.entries[tg.entry];
-        kind = e.kind;
-        for (Eigen::Index k = 0; k < entry_dim(kind); ++k)
-          entry[k] = st.x(e.offset + k) + (i < N && i <= e.offset + k ? g * S(i, e.offset + k) : 0.0);
+        h = camera_frame_point(R, r, a.kind, a.entry, a.ray);
       }
       Eigen::Vector2d uv;
-      if (!project_entry(camera, R, r, kind, entry, &uv)) {
+      if (!camera.project_fast(h, &uv)) {
         bad[static_cast<size_t>(t) * static_cast<size_t>(N + 1) + static_cast<size_t>(i)] = 1;
         uv.setZero();
       }
