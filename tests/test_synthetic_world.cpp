@@ -1,9 +1,13 @@
 // Properties the synthetic worlds promise (issue 2, item 7), checked on their output.
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <set>
 
+#include "apps/commands/commands.hpp"
 #include "common/error.hpp"
 #include "common/so3.hpp"
 #include "datasets/synthetic_world.hpp"
@@ -73,6 +77,29 @@ TEST_P(EveryScenario, KnownPointsAreLandmarksSeenInTheFirstFrame) {
   for (const Observation& o : d.observations)
     if (o.frame == 0) first.insert(o.landmark_id);
   for (const Landmark& k : d.known_points) EXPECT_TRUE(first.count(k.id)) << k.id;
+}
+
+TEST_P(EveryScenario, SimulateThenEvalAgainstItsOwnGroundTruth) {
+  const std::string dir =
+      std::filesystem::temp_directory_path() / ("srslam_sim_" + GetParam() + "_" + std::to_string(::getpid()));
+  SimulateCommandOptions so;
+  so.scenario = GetParam();
+  so.frames = GetParam() == "grid" || GetParam() == "tumble" ? 500 : 0;
+  so.seed = 9;
+  so.out_dir = dir;
+  ASSERT_EQ(run_simulate(so), 0);
+  EvalCommandOptions eo;
+  eo.gt_path = dir + "/groundtruth.txt";
+  eo.est_path = dir + "/groundtruth.txt";
+  eo.json_path = dir + "/eval.json";
+  ASSERT_EQ(run_eval(eo), 0);
+  std::ifstream in(eo.json_path);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_LE(j["ate_rmse"].get<double>(), 1e-9);
+  EXPECT_NEAR(j["scale"].get<double>(), 1.0, 1e-9);
+  const Dataset back = read_dataset(dir);
+  EXPECT_EQ(static_cast<long>(back.groundtruth.size()), so.frames > 0 ? so.frames : static_cast<long>(back.groundtruth.size()));
+  std::filesystem::remove_all(dir);
 }
 
 INSTANTIATE_TEST_SUITE_P(Synthetic, EveryScenario, ::testing::Values("grid", "tumble", "loop", "figure8"));

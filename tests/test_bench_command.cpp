@@ -1,0 +1,49 @@
+// `srslam bench` writes every key the README lists, and its identity figures (SRUKF against
+// UKF over the run) are at the level of rounding. Timings are reported, never asserted.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "apps/commands/commands.hpp"
+
+namespace srslam {
+namespace {
+
+TEST(BenchCommand, WritesEveryKeyAndTheFiltersAgree) {
+  const std::string dir = std::filesystem::temp_directory_path() / ("srslam_bench_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  BenchCommandOptions o;
+  o.sizes = {60, 100, 210};
+  o.frames = 6;
+  o.json_path = dir + "/b.json";
+  o.plot_path = dir + "/b.png";
+  ASSERT_EQ(run_bench(o), 0);
+  std::ifstream in(o.json_path);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  ASSERT_EQ(j["sizes"], (std::vector<long>{60, 99, 210}));
+  for (const char* f : {"ekf", "ukf", "srukf_dense", "srukf"}) {
+    for (const char* k : {"predict_ms", "innovation_ms", "update_ms", "total_ms", "gflops"}) {
+      ASSERT_TRUE(j["filters"][f].contains(k)) << f << "." << k;
+      EXPECT_EQ(j["filters"][f][k].size(), 3u);
+      for (double v : j["filters"][f][k]) EXPECT_GT(v, 0.0) << f << "." << k;
+    }
+    EXPECT_TRUE(j["slope"].contains(f));
+  }
+  EXPECT_EQ(j["ratio_srukf_ekf"].size(), 3u);
+  EXPECT_GT(j["gemm_gflops"].get<double>(), 0.0);
+  EXPECT_LE(j["identity"]["max_rel_diff_mean"].get<double>(), 1e-9);
+  EXPECT_LE(j["identity"]["max_rel_diff_cov"].get<double>(), 1e-9);
+  EXPECT_GT(std::filesystem::file_size(o.plot_path), 1000u);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(BenchCommand, RejectsBadSizes) {
+  BenchCommandOptions o;
+  o.sizes = {5};
+  EXPECT_THROW(run_bench(o), std::exception);
+}
+
+}  // namespace
+}  // namespace srslam
