@@ -33,9 +33,15 @@ PropagatedCameras propagate_sigma_cameras(const Vector12d& cam, const Eigen::Mat
     out.plus.row(i) = propagate_camera(cam + d.head<12>(), d.tail<6>(), R_E, R_E_next, dt).transpose();
     out.minus.row(i) = propagate_camera(cam - d.head<12>(), -d.tail<6>(), R_E, R_E_next, dt).transpose();
   }
+  // Σ W χ' written about the centre (W0 + 2·La·Wi = 1 in every scheme): a component that no
+  // sigma point moves then has a mean, and an e0 = χ'0 − mean, of exactly zero. The plain sum
+  // W0·χ'0 + Wi·Σχ' leaves |W0|·ε rounding there (1e-31 to 1e-14 measured), which the W0
+  // downdate of the square-root filters meets at an exactly zero pivot and fails on, while
+  // the UKF's semidefinite Cholesky absorbs it: a spurious recovery, SRUKF only.
   Vector12d sum = Vector12d::Zero();
-  for (Eigen::Index i = 0; i < La; ++i) sum += out.plus.row(i).transpose() + out.minus.row(i).transpose();
-  out.mean = w.w_mean0 * out.center + w.w_i * sum;
+  for (Eigen::Index i = 0; i < La; ++i)
+    sum += (out.plus.row(i).transpose() - out.center) + (out.minus.row(i).transpose() - out.center);
+  out.mean = out.center + w.w_i * sum;
   return out;
 }
 

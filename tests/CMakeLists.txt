@@ -19,3 +19,6 @@ srslam_test(test_config)
 srslam_test(test_cli)
 add_dependencies(test_cli srslam)  # runs the built executable
 srslam_test(test_filter_identity)
+srslam_test(test_models)
+srslam_test(test_filter_properties)
+srslam_test(test_bench_command)
