@@ -19,7 +19,7 @@ struct FilterOptions {
   MotionModelOptions motion;
   double sigma_pixel_px = 1.0;  // measurement noise the filter assumes, per axis
   SigmaScheme sigma_scheme;     // unscented filters only
-  Eigen::Index update_block_rows = 64;  // srukf: row block of the level-3 downdate
+  Eigen::Index update_block_rows = 32;  // srukf: row block of the level-3 downdate (fastest measured)
   bool blocked_update = true;           // srukf: level-3 downdate (false: M sequential rank-1)
 };
 

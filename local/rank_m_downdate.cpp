@@ -31,46 +31,61 @@ struct SemiseparableFactor {
 };
 
 // The M×M factor is kept transposed, L = Fᵀ (lower, column-major), so that the rows of F the
-// forward pass works on are contiguous columns; M is 12–60, where the per-call overhead of
-// Eigen's blocked triangular solvers would dominate the O(M²) work.
+// rotations work on are contiguous columns. M is 12–60: the work per row of A is O(M²) but
+// made of short dependent chains (substitutions, rotation angles), so the code below is
+// written to keep divisions, square roots and reductions off those chains.
 
-// w = F⁻ᵀa = L⁻¹a by column-oriented forward substitution.
-void solve_lower(const MatrixXd& L, VectorXd& w) {
+// w = F⁻ᵀa = L⁻¹a by forward substitution (axpy on the columns of L).
+void solve_lower(const MatrixXd& L, const VectorXd& inverse_diagonal, VectorXd& w) {
   const Index m = L.rows();
   for (Index i = 0; i < m; ++i) {
-    w(i) /= L(i, i);
+    w(i) *= inverse_diagonal(i);
     const Index below = m - i - 1;
     if (below > 0) w.segment(i + 1, below) -= w(i) * L.col(i).segment(i + 1, below);
   }
 }
 
-// z = F⁻¹w = L⁻ᵀw by dot-product back substitution.
-void solve_lower_transposed(const MatrixXd& L, VectorXd& z) {
+// z = F⁻¹w = L⁻ᵀw by back substitution, eliminating along the rows of L: independent strided
+// loads instead of a chain of horizontal reductions.
+void solve_lower_transposed(const MatrixXd& L, const VectorXd& inverse_diagonal, VectorXd& z) {
   const Index m = L.rows();
   for (Index i = m - 1; i >= 0; --i) {
-    const Index below = m - i - 1;
-    if (below > 0) z(i) -= L.col(i).segment(i + 1, below).dot(z.segment(i + 1, below));
-    z(i) /= L(i, i);
+    z(i) *= inverse_diagonal(i);
+    const double z_i = z(i);
+    for (Index k = 0; k < i; ++k) z(k) -= L(i, k) * z_i;
   }
 }
 
 // Downdates F = Lᵀ by a (FᵀF ← FᵀF − aaᵀ) from the already solved w = F⁻ᵀa and δ = √(1 − wᵀw)
 // > 0, LINPACK's dchdd: rotations in the planes (i, M) for i = M−1 … 0 take [w; δ] to e_M and
 // [F; 0] to [F'; aᵀ]. Each rotated diagonal is c_i·F_ii with c_i > 0, so F stays positive:
-// once δ > 0 this step cannot fail, and it reuses w instead of solving again. The running
-// α stays in (0, 1] and |w_i| < 1, so √(α² + w_i²) needs no hypot.
-void downdate_small_factor(MatrixXd& L, const VectorXd& w, double delta, VectorXd& spill) {
+// once δ > 0 this step cannot fail, and it reuses w instead of solving again.
+// The rotation i leaves α_i = √(δ² + Σ_{k≥i} w_k²) in the last entry, so all angles follow
+// from suffix sums at once (c_i = α_{i+1}/α_i, s_i = w_i/α_i) instead of a chain of square
+// roots; α stays in (0, 1], so no hypot is needed.
+void downdate_small_factor(MatrixXd& L, const VectorXd& w, double delta, VectorXd& cosines, VectorXd& sines,
+                           VectorXd& spill) {
   const Index m = L.rows();
-  spill.setZero();
-  double alpha = delta;
+  double suffix = delta * delta;
   for (Index i = m - 1; i >= 0; --i) {
-    const double h = std::sqrt(alpha * alpha + w(i) * w(i));
-    const double c = alpha / h;
-    const double s = w(i) / h;
-    alpha = h;
+    suffix += w(i) * w(i);
+    sines(i) = suffix;
+  }
+  sines = sines.cwiseSqrt();  // α_i
+  cosines.head(m - 1) = sines.tail(m - 1).cwiseQuotient(sines.head(m - 1));
+  cosines(m - 1) = delta / sines(m - 1);
+  sines = w.cwiseQuotient(sines);
+  // Each rotation runs over the whole column although entries above i are zero in both L
+  // and spill (0·c − 0·s stays exactly 0): with the same aligned range every time, each load
+  // of spill meets the previous rotation's store whole, where the shrinking range [i, m) made
+  // every load straddle two stores and stall store forwarding (measured 20 % of the pass).
+  spill.setZero();
+  for (Index i = m - 1; i >= 0; --i) {
+    const double c = cosines(i);
+    const double s = sines(i);
     double* f = L.col(i).data();
     double* x = spill.data();
-    for (Index k = i; k < m; ++k) {
+    for (Index k = 0; k < m; ++k) {
       const double f_k = f[k];
       const double x_k = x[k];
       f[k] = c * f_k - s * x_k;
@@ -90,19 +105,23 @@ FactorStatus semiseparable_generators(const MatrixXd& A, SemiseparableFactor* ou
   VectorXd w(m);
   VectorXd z(m);
   VectorXd spill(m);
+  VectorXd inverse_diagonal(m);
+  VectorXd cosines(m);
+  VectorXd sines(m);
   for (Index j = 0; j < n; ++j) {
+    inverse_diagonal = L.diagonal().cwiseInverse();
     w = A.row(j).transpose();
-    solve_lower(L, w);
+    solve_lower(L, inverse_diagonal, w);
     const double w_norm = w.norm();
     // (1 − ‖w‖)(1 + ‖w‖) keeps the relative accuracy of δ² near the failure point.
     const double delta2 = (1.0 - w_norm) * (1.0 + w_norm);
     if (!(delta2 > 0.0) || !std::isfinite(delta2)) return FactorStatus::failure(j);
     const double delta = std::sqrt(delta2);
     z = w;
-    solve_lower_transposed(L, z);
+    solve_lower_transposed(L, inverse_diagonal, z);
     out->delta(j) = delta;
     out->Z.row(j) = (-1.0 / delta) * z.transpose();
-    downdate_small_factor(L, w, delta, spill);
+    downdate_small_factor(L, w, delta, cosines, sines, spill);
   }
   return FactorStatus::success();
 }

@@ -19,13 +19,15 @@ FactorStatus downdate_rank_m_sequential(Eigen::Ref<Eigen::MatrixXd> S, Eigen::Ma
 // row i of A). A forward pass over j computes δ and Z in O(nM²) from an M×M upper factor F with
 // FᵀF = I − Σ_{i<j} a_iᵀa_i; a backward pass over row blocks applies T as GEMMs restricted to
 // the non-zero columns, ≈ 2n²M flops plus block_rows·n²/2 for the triangles inside the blocks.
-// block_rows < 1 is taken as 1.
+// block_rows < 1 is taken as 1. The default 32 was the fastest measured at n = 400–1000,
+// M = 24–40 (24–32 within 2 %; 64 is 7–14 % slower, 128 up to 45 %): smaller blocks make the
+// GEMMs too thin, larger ones pay for the triangles.
 //
 // Since T and S have positive diagonals, the result is the Cholesky factor of the downdated
 // covariance itself, the same factor as M sequential downdates to rounding. Failure is found
 // in the forward pass: failed_index is the first j at which the leading (j+1)×(j+1) block of
 // I − AAᵀ is not positive definite (δ_j² ≤ 0 or non-finite), and S is left bit-identical.
 FactorStatus downdate_rank_m_blocked(Eigen::Ref<Eigen::MatrixXd> S, const Eigen::MatrixXd& A,
-                                     Eigen::Index block_rows = 64);
+                                     Eigen::Index block_rows = 32);
 
 }  // namespace srslam

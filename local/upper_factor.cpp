@@ -15,6 +15,14 @@ namespace srslam {
 using Eigen::Index;
 using Eigen::MatrixXd;
 
+namespace {
+
+// Eigen's LLT choice: panels of about n/8, a multiple of 16, between 8 and 128. Narrow panels
+// keep the unblocked rank-one part small; wide ones make the trailing SYRK efficient.
+Index cholesky_panel_width(Index n) { return std::max<Index>(8, std::min<Index>(128, (n / 8) / 16 * 16)); }
+
+}  // namespace
+
 void canonicalize_upper_factor(Eigen::Ref<Eigen::MatrixXd> R, double rel_tol) {
   const Index n = R.rows();
   if (R.cols() != n) {
@@ -62,43 +70,46 @@ FactorStatus cholesky_upper_semidefinite(const Eigen::Ref<const Eigen::MatrixXd>
     throw std::invalid_argument("cholesky_upper_semidefinite: P must be square (is " + std::to_string(n) + "x" +
                                 std::to_string(P.cols()) + ")");
   }
-  MatrixXd& U = *S;
-  // The upper triangle of Pᵀ is P's lower triangle; only the upper triangle of U is read below.
-  U = P.transpose();
+  // Column-oriented on the lower triangle, as LLT works: every access below runs down a
+  // contiguous column. The factor is transposed into place at the end.
+  MatrixXd& L = *S;
+  L = P;
   if (n == 0) return FactorStatus::success();
   const double tol = rel_tol * std::max(0.0, P.diagonal().maxCoeff());
+  const Index panel = cholesky_panel_width(n);
 
-  for (Index k0 = 0; k0 < n; k0 += kCholeskyPanel) {
-    const Index k1 = std::min(n, k0 + kCholeskyPanel);
-    // Inside the panel, rank-one Schur updates reach only the panel's own rows; the trailing
-    // rows wait for one SYRK. The update writes the full rectangle, so entries left of the
-    // diagonal in panel rows become scratch; they are never read and are zeroed at the end.
+  for (Index k0 = 0; k0 < n; k0 += panel) {
+    const Index k1 = std::min(n, k0 + panel);
+    // Inside the panel, rank-one Schur updates reach only the panel's own columns; the
+    // trailing block waits for one SYRK. The update writes whole rectangles, so entries above
+    // the diagonal in panel columns become scratch; they are never read and are zeroed at the end.
     for (Index k = k0; k < k1; ++k) {
-      const double d = U(k, k);
+      const double d = L(k, k);
       if (!std::isfinite(d) || d < -tol) return FactorStatus::failure(k);
       if (d <= tol) {
-        U.row(k).tail(n - k).setZero();
+        L.col(k).tail(n - k).setZero();
         continue;
       }
       const double pivot = std::sqrt(d);
-      U(k, k) = pivot;
-      const Index right = n - k - 1;
-      if (right == 0) continue;
-      U.row(k).tail(right) /= pivot;
-      const Index panel_below = k1 - k - 1;
-      if (panel_below > 0) {
-        U.block(k + 1, k + 1, panel_below, right).noalias() -=
-            U.row(k).segment(k + 1, panel_below).transpose() * U.row(k).tail(right);
+      L(k, k) = pivot;
+      const Index below = n - k - 1;
+      if (below == 0) continue;
+      L.col(k).tail(below) /= pivot;
+      const Index panel_right = k1 - k - 1;
+      if (panel_right > 0) {
+        L.block(k + 1, k + 1, below, panel_right).noalias() -=
+            L.col(k).tail(below) * L.col(k).segment(k + 1, panel_right).transpose();
       }
     }
     const Index trailing = n - k1;
     if (trailing > 0) {
-      U.bottomRightCorner(trailing, trailing)
-          .selfadjointView<Eigen::Upper>()
-          .rankUpdate(U.block(k0, k1, k1 - k0, trailing).transpose(), -1.0);
+      L.bottomRightCorner(trailing, trailing)
+          .selfadjointView<Eigen::Lower>()
+          .rankUpdate(L.block(k1, k0, trailing, k1 - k0), -1.0);
     }
   }
-  U.triangularView<Eigen::StrictlyLower>().setZero();
+  L.triangularView<Eigen::StrictlyUpper>().setZero();
+  L.transposeInPlace();
   return FactorStatus::success();
 }
 

@@ -30,8 +30,8 @@ Eigen::MatrixXd qr_upper_factor(const Eigen::Ref<const Eigen::MatrixXd>& B, doub
 
 // Upper S with SᵀS = P for a symmetric positive semidefinite P, reading P's lower triangle
 // only (as Eigen::LLT does, so for a positive definite P the result is LLT's Lᵀ to rounding).
-// Blocked right-looking Cholesky: unblocked panels of kCholeskyPanel rows, then a symmetric
-// rank-k (SYRK) update of the trailing block, O(n³/3) flops, mostly level 3.
+// Blocked right-looking Cholesky: unblocked panels of ~n/8 columns, then a symmetric rank-k
+// (SYRK) update of the trailing block, O(n³/3) flops, mostly level 3.
 //
 // Pivots are the diagonal of the running Schur complement and are compared with
 // tol = rel_tol·max(diag P, 0): a pivot in [−tol, tol] gives an exactly zero row (Higham's
@@ -40,7 +40,6 @@ Eigen::MatrixXd qr_upper_factor(const Eigen::Ref<const Eigen::MatrixXd>& B, doub
 // and leaves *S unspecified. Note the scale: tol is on a variance, so rows of S are resolved
 // only down to about √rel_tol·max|S| ≈ 3e-7·max|S|, coarser than the QR path.
 // P must be square and S non-null, otherwise std::invalid_argument.
-constexpr Eigen::Index kCholeskyPanel = 64;
 FactorStatus cholesky_upper_semidefinite(const Eigen::Ref<const Eigen::MatrixXd>& P, Eigen::MatrixXd* S,
                                          double rel_tol = 1e-13);
 

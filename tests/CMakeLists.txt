@@ -22,3 +22,8 @@ srslam_test(test_filter_identity)
 srslam_test(test_models)
 srslam_test(test_filter_properties)
 srslam_test(test_bench_command)
+srslam_test(test_factor_algebra)
+
+# Kernel benchmarks (Google Benchmark): built with the tests, run by hand, never by ctest.
+add_executable(bench_local_kernels benchmarks/bench_local_kernels.cpp)
+target_link_libraries(bench_local_kernels PRIVATE srslam_local benchmark::benchmark)

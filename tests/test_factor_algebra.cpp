@@ -4,12 +4,15 @@
 // (positive diagonal, zero rows for zero pivots), against an independently computed factor.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <ostream>
 #include <random>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/QR>
 
 #include "local/factor_status.hpp"
 #include "local/rank_m_downdate.hpp"
@@ -218,6 +221,8 @@ struct RankMCase {
   int m;
 };
 
+void PrintTo(const RankMCase& c, std::ostream* os) { *os << "n=" << c.n << " M=" << c.m; }
+
 class RankMDowndate : public ::testing::TestWithParam<RankMCase> {};
 
 TEST_P(RankMDowndate, BlockedEqualsSequential) {
@@ -266,6 +271,44 @@ TEST(RankMDowndate, BlockedAndSequentialFailAtTheSameScale) {
       EXPECT_TRUE((blocked.array() == S0.array()).all()) << sigma;
     }
   }
+}
+
+// A real Kalman update: U = K·S_yᵀ, i.e. A = S Hᵀ S_y⁻¹ with S_yᵀS_y = HPHᵀ + r²I. The downdated
+// covariance is positive definite for every r > 0, but as r shrinks it loses M directions and
+// rounding decides; both forms must give up at the same noise level, not 100× apart (which is
+// what keeping Ω = F⁻¹F⁻ᵀ as a matrix did, ALGORITHM.md §4).
+TEST(RankMDowndate, BlockedAndSequentialFailAtTheSameMeasurementNoise) {
+  const Index n = 150;
+  const Index m = 24;
+  std::mt19937 rng(33);
+  const MatrixXd S0 = random_factor(n, rng);
+  const MatrixXd H = gaussian(m, n, rng);
+  const MatrixXd P = gram(S0);
+  double first_sequential_failure = 0.0;
+  double first_blocked_failure = 0.0;
+  for (double noise = 1.0; noise > 1e-11; noise /= std::sqrt(10.0)) {
+    const MatrixXd Pyy = H * P * H.transpose() + noise * noise * MatrixXd::Identity(m, m);
+    const MatrixXd Sy = Pyy.llt().matrixU();
+    const MatrixXd A = Sy.transpose().triangularView<Eigen::Lower>().solve(H * S0.transpose()).transpose();
+    MatrixXd sequential = S0;
+    MatrixXd blocked = S0;
+    const bool sequential_ok = downdate_rank_m_sequential(sequential, S0.transpose() * A).ok;
+    const bool blocked_ok = downdate_rank_m_blocked(blocked, A).ok;
+    if (!sequential_ok && first_sequential_failure == 0.0) first_sequential_failure = noise;
+    if (!blocked_ok && first_blocked_failure == 0.0) first_blocked_failure = noise;
+    if (noise >= 1e-4) {
+      ASSERT_TRUE(sequential_ok && blocked_ok) << noise;
+      const MatrixXd K = P * H.transpose() * Pyy.llt().solve(MatrixXd::Identity(m, m));
+      const MatrixXd expected = P - K * Pyy * K.transpose();
+      EXPECT_LT(relative(gram(blocked), expected), 1e-12) << noise;
+      EXPECT_LT(relative(gram(sequential), expected), 1e-12) << noise;
+    }
+  }
+  ASSERT_GT(first_sequential_failure, 0.0);
+  ASSERT_GT(first_blocked_failure, 0.0);
+  EXPECT_LE(std::max(first_sequential_failure, first_blocked_failure) /
+                std::min(first_sequential_failure, first_blocked_failure),
+            10.0 + 1e-9);
 }
 
 TEST(RankMDowndate, BlockedFailureIndexIsTheFirstIndefiniteLeadingBlock) {
