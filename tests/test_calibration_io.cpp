@@ -12,6 +12,7 @@
 #include <opencv2/core.hpp>
 
 #include "common/error.hpp"
+#include "tests/test_support.hpp"
 
 namespace srslam {
 namespace {
@@ -27,15 +28,6 @@ std::string data_dir() {
 #endif
 }
 
-// What read_calibration (or any call) threw as InputError; a marker string when it did not.
-std::string input_error_of(const std::function<void()>& call) {
-  try {
-    call();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "<no InputError thrown>";
-}
 
 // A valid ORB-SLAM file; each test changes or drops one key.
 const std::vector<std::pair<std::string, std::string>> kOrbSlamKeys = {
@@ -57,26 +49,7 @@ std::string orbslam_text(const std::map<std::string, std::string>& replaced = {}
   return text;
 }
 
-class CalibrationIo : public ::testing::Test {
- protected:
-  void SetUp() override {
-    std::string pattern = (fs::temp_directory_path() / "srslam_calib_XXXXXX").string();
-    ASSERT_NE(mkdtemp(pattern.data()), nullptr);
-    dir_ = pattern;
-  }
-  void TearDown() override {
-    std::error_code ignored;
-    fs::remove_all(dir_, ignored);
-  }
-
-  std::string write_text(const std::string& name, const std::string& text) const {
-    const std::string path = (dir_ / name).string();
-    std::ofstream(path, std::ios::binary) << text;
-    return path;
-  }
-
-  fs::path dir_;
-};
+class CalibrationIo : public TempDirTest {};
 
 TEST_F(CalibrationIo, ReadsDeskCalibration) {
   const std::string path = data_dir() + "/desk/calib.yaml";

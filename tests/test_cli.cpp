@@ -15,6 +15,8 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+
+#include "tests/test_support.hpp"
 #include <nlohmann/json.hpp>
 
 extern char** environ;
@@ -47,17 +49,8 @@ std::string slurp(const fs::path& path) {
   return ::testing::AssertionSuccess();
 }
 
-class Cli : public ::testing::Test {
+class Cli : public TempDirTest {
  protected:
-  void SetUp() override {
-    std::string pattern = (fs::temp_directory_path() / "srslam_cli_XXXXXX").string();
-    ASSERT_NE(mkdtemp(pattern.data()), nullptr);
-    dir_ = pattern;
-  }
-  void TearDown() override {
-    std::error_code ignored;
-    fs::remove_all(dir_, ignored);
-  }
 
   // Runs SRSLAM_BINARY with exactly these arguments (no shell), stdout and stderr to files.
   RunResult run(const std::vector<std::string>& args) {
@@ -120,7 +113,6 @@ class Cli : public ::testing::Test {
     return out;
   }
 
-  fs::path dir_;
   int runs_ = 0;
 };
 

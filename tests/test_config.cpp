@@ -11,20 +11,13 @@
 
 #include "common/config.hpp"
 #include "common/error.hpp"
+#include "tests/test_support.hpp"
 
 namespace srslam {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string input_error_of(const std::function<void()>& call) {
-  try {
-    call();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "<no InputError thrown>";
-}
 
 const char* const kSettings =
     "%YAML:1.0\n"
@@ -40,26 +33,14 @@ const char* const kSettings =
     "run.bare_word: maybe\n"
     "run.not_finite: .nan\n";
 
-class Config : public ::testing::Test {
+class Config : public TempDirTest {
  protected:
   void SetUp() override {
-    std::string pattern = (fs::temp_directory_path() / "srslam_config_XXXXXX").string();
-    ASSERT_NE(mkdtemp(pattern.data()), nullptr);
-    dir_ = pattern;
+    TempDirTest::SetUp();
     settings_ = write("settings.yaml", kSettings);
   }
-  void TearDown() override {
-    std::error_code ignored;
-    fs::remove_all(dir_, ignored);
-  }
+  std::string write(const std::string& name, const std::string& text) const { return write_text(name, text); }
 
-  std::string write(const std::string& name, const std::string& text) const {
-    const std::string path = (dir_ / name).string();
-    std::ofstream(path, std::ios::binary) << text;
-    return path;
-  }
-
-  fs::path dir_;
   std::string settings_;
 };
 

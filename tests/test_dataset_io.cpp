@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "common/error.hpp"
+#include "tests/test_support.hpp"
 #include "common/text_table.hpp"
 #include "datasets/dataset.hpp"
 #include "datasets/synthetic_world.hpp"
@@ -21,15 +22,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// What the call threw as InputError; a marker string when it threw nothing.
-std::string input_error_of(const std::function<void()>& call) {
-  try {
-    call();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "<no InputError thrown>";
-}
 
 std::vector<std::string> read_lines(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
@@ -44,7 +36,7 @@ void write_lines(const fs::path& path, const std::vector<std::string>& lines) {
   for (const std::string& line : lines) out << line << '\n';
 }
 
-void write_text(const fs::path& path, const std::string& text) {
+void overwrite_file(const fs::path& path, const std::string& text) {
   std::ofstream(path, std::ios::binary | std::ios::trunc) << text;
 }
 
@@ -62,12 +54,11 @@ std::string join(const std::vector<std::string>& fields) {
   return out;
 }
 
-class DatasetIo : public ::testing::Test {
+class DatasetIo : public TempDirTest {
  protected:
   void SetUp() override {
-    std::string pattern = (fs::temp_directory_path() / "srslam_dataset_io_XXXXXX").string();
-    ASSERT_NE(mkdtemp(pattern.data()), nullptr);
-    root_ = pattern;
+    TempDirTest::SetUp();
+    root_ = dir_;
     SyntheticOptions o;
     o.frames = 12;
     o.seed = 7;
@@ -79,11 +70,6 @@ class DatasetIo : public ::testing::Test {
     clean_ = (root_ / "clean").string();
     write_dataset(clean_, original_);
   }
-  void TearDown() override {
-    std::error_code ignored;
-    fs::remove_all(root_, ignored);
-  }
-
   // A fresh copy of the clean dataset, to damage one file of.
   fs::path copy(const std::string& name) const {
     const fs::path dir = root_ / name;
@@ -247,7 +233,7 @@ TEST_F(DatasetIo, ObservationFramesOutOfOrder) {
 
 TEST_F(DatasetIo, GroundtruthWithoutPoses) {
   const fs::path dir = copy("no_poses");
-  write_text(dir / "groundtruth.txt", "# timestamp tx ty tz qx qy qz qw\n\n");
+  overwrite_file(dir / "groundtruth.txt", "# timestamp tx ty tz qx qy qz qw\n\n");
   const std::string e = input_error_of([&] { read_dataset(dir.string()); });
   EXPECT_NE(e.find("groundtruth.txt"), std::string::npos) << e;
   EXPECT_NE(e.find("no poses"), std::string::npos) << e;
@@ -308,7 +294,7 @@ TEST_F(DatasetIo, MissingFolder) {
 
 TEST_F(DatasetIo, ForEachDataLineSkipsCommentsBlanksAndCrlf) {
   const fs::path path = root_ / "table.txt";
-  write_text(path,
+  overwrite_file(path,
              "# header comment\r\n"
              "\r\n"
              "   \t \r\n"
@@ -329,7 +315,7 @@ TEST_F(DatasetIo, ForEachDataLineSkipsCommentsBlanksAndCrlf) {
 
 TEST_F(DatasetIo, ForEachDataLineReportsBadTokenWithCrlf) {
   const fs::path path = root_ / "bad.txt";
-  write_text(path, "# c\r\n1 2\r\n\r\n3 inf\r\n");
+  overwrite_file(path, "# c\r\n1 2\r\n\r\n3 inf\r\n");
   const std::string e = input_error_of([&] { for_each_data_line(path.string(), [](const std::vector<double>&, long) {}); });
   EXPECT_NE(e.find(path.string() + ":4"), std::string::npos) << e;
   EXPECT_NE(e.find("'inf'"), std::string::npos) << e;
