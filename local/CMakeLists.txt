@@ -12,5 +12,7 @@ add_library(srslam_local
   srukf.cpp
   ekf.cpp
   filter_factory.cpp
+  feature_initialisation.cpp
+  feature_deletion.cpp
 )
 target_link_libraries(srslam_local PUBLIC srslam_common OpenMP::OpenMP_CXX)

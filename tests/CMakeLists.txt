@@ -23,6 +23,7 @@ srslam_test(test_models)
 srslam_test(test_filter_properties)
 srslam_test(test_bench_command)
 srslam_test(test_factor_algebra)
+srslam_test(test_feature_lifecycle)
 
 # Kernel benchmarks (Google Benchmark): built with the tests, run by hand, never by ctest.
 add_executable(bench_local_kernels benchmarks/bench_local_kernels.cpp)
