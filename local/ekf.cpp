@@ -2,6 +2,8 @@
 
 #include <Eigen/Cholesky>
 
+#include "local/feature_deletion.hpp"
+#include "local/feature_initialisation.hpp"
 #include "local/measurement_model.hpp"
 
 namespace srslam {
@@ -128,6 +130,18 @@ StepResult EkfFilter::update(const std::vector<size_t>& chosen, const Eigen::Vec
   state_.x.noalias() += W * llt.matrixL().solve(innov);
   P_.selfadjointView<Eigen::Lower>().rankUpdate(W, -1.0);
   return r;
+}
+
+FeatureStatus EkfFilter::add_inverse_depth_features(const std::vector<NewFeature>& features, bool) {
+  rows_.clear();
+  predictable_.clear();
+  return add_inverse_depth_features_ekf(camera_, inverse_depth_init_options(options_), features, &state_, &P_);
+}
+
+FeatureStatus EkfFilter::delete_features(const std::vector<long>& ids) {
+  rows_.clear();
+  predictable_.clear();
+  return delete_features_dense(ids, &state_, &P_);
 }
 
 }  // namespace srslam

@@ -15,6 +15,8 @@ class EkfFilter final : public Filter {
   StepResult predict(double dt_s, StepForm form) override;
   PredictedMeasurements predict_measurements(const std::vector<MeasurementTarget>& targets) override;
   StepResult update(const std::vector<size_t>& chosen, const Eigen::VectorXd& z, StepForm form) override;
+  FeatureStatus add_inverse_depth_features(const std::vector<NewFeature>& features, bool central) override;
+  FeatureStatus delete_features(const std::vector<long>& ids) override;
 
  private:
   struct SparseRow {  // one target: d h / d[r, δφ] and d h / d entry

@@ -22,6 +22,8 @@ InverseDepthInitOptions inverse_depth_init_options(const FilterOptions& filter) 
   InverseDepthInitOptions o;
   o.sigma_pixel_px = filter.sigma_pixel_px;
   o.sigma_scheme = filter.sigma_scheme;
+  o.rho_initial = filter.initial_inverse_depth_per_m;
+  o.sigma_rho = filter.sigma_inverse_depth_per_m;
   return o;
 }
 

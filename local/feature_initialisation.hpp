@@ -30,11 +30,6 @@ struct InverseDepthInitOptions {
 // The options a filter configured with `filter` uses (its pixel noise and sigma scheme).
 InverseDepthInitOptions inverse_depth_init_options(const FilterOptions& filter);
 
-struct NewFeature {
-  long id = 0;
-  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();  // as observed: distorted, OpenCV convention
-};
-
 // The weights of an initialisation of k features into a state of dimension N: L = N + 3k.
 SigmaWeights initialisation_weights(const InverseDepthInitOptions& options, Eigen::Index state_dim, size_t k);
 

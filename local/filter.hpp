@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "common/camera.hpp"
+#include "local/feature_status.hpp"
 #include "local/filter_state.hpp"
 #include "local/motion_model.hpp"
 #include "local/sigma_points.hpp"
@@ -21,6 +22,8 @@ struct FilterOptions {
   SigmaScheme sigma_scheme;     // unscented filters only
   Eigen::Index update_block_rows = 32;  // srukf: row block of the level-3 downdate (fastest measured)
   bool blocked_update = true;           // srukf: level-3 downdate (false: M sequential rank-1)
+  double initial_inverse_depth_per_m = 1.0;  // ρ0 of a new feature (Civera et al.)
+  double sigma_inverse_depth_per_m = 1.0;    // σ_ρ of a new feature
 };
 
 struct FilterState {
@@ -67,6 +70,12 @@ class Filter {
   // `chosen` indexes the targets of the last predict_measurements; z has 2 rows per chosen target.
   virtual StepResult update(const std::vector<size_t>& chosen, const Eigen::VectorXd& z,
                             StepForm form = StepForm::automatic) = 0;
+
+  // Undelayed inverse-depth initialisation of several features at once (ALGORITHM.md §5); the
+  // new entries go in front of the camera block. `central` asks for the recovery form.
+  virtual FeatureStatus add_inverse_depth_features(const std::vector<NewFeature>& features, bool central) = 0;
+  // Deletion is marginalisation; the other features keep their ids.
+  virtual FeatureStatus delete_features(const std::vector<long>& ids) = 0;
 
  protected:
   Eigen::Vector3d camera_position() const { return state_.x.segment<3>(state_.layout.camera_offset() + kCamPos); }

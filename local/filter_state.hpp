@@ -41,4 +41,10 @@ struct MeasurementTarget {
   Eigen::Vector3d known_point = Eigen::Vector3d::Zero();
 };
 
+// A feature to start from one observation (the undelayed inverse-depth initialisation).
+struct NewFeature {
+  long id = 0;
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();  // as observed: distorted, OpenCV convention
+};
+
 }  // namespace srslam

@@ -5,6 +5,7 @@
 #include <stdexcept>
 #include <string>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include "local/rank_one_update.hpp"
@@ -126,6 +127,81 @@ FactorStatus semiseparable_generators(const MatrixXd& A, SemiseparableFactor* ou
   return FactorStatus::success();
 }
 
+// The first `pivots` columns of the lower Cholesky factor of a (pivots + r)×(pivots + r)
+// matrix whose first `pivots` columns P holds (only its lower part is read), in place,
+// left-looking by columns so each step is one GEMV. The rows below the pivots come out as
+// P_XB L_BB⁻ᵀ: that is how the block pass gets its Z without a separate triangular solve
+// (which, at b = 32, cost more than the rest of the pass put together). Returns the first k
+// whose pivot is not positive or not finite (−1 if none): that pivot is δ_k² of the whole
+// downdate, so the failure index is the same as the row-by-row pass's.
+Index cholesky_columns_in_place(Eigen::Ref<MatrixXd> P) {
+  const Index pivots = P.cols();
+  const Index rows = P.rows();
+  for (Index k = 0; k < pivots; ++k) {
+    const Index below = rows - k - 1;
+    if (k > 0) {
+      P(k, k) -= P.row(k).head(k).squaredNorm();
+      P.col(k).tail(below).noalias() -= P.bottomLeftCorner(below, k) * P.row(k).head(k).transpose();
+    }
+    const double pivot = P(k, k);
+    if (!(pivot > 0.0) || !std::isfinite(pivot)) return k;
+    P.col(k).tail(below) *= 1.0 / std::sqrt(pivot);
+    P(k, k) = std::sqrt(pivot);
+  }
+  return -1;
+}
+
+// The generators by row blocks, as the backward pass uses them: block B holds T_BB (upper,
+// in rows B of `T_blocks`, columns [0, |B|)) and Z_B (rows B of `Z`), T_Bi = Z_B a_iᵀ for i
+// after B. With W = A_B F⁻¹ the Schur complement of I − AAᵀ on the rows from j0 on is
+// I − W Wᵀ (Woodbury), so its leading block's factor L_BB is T_BBᵀ and the rows below are
+// L_iB = −a_i F⁻¹ Wᵀ L_BB⁻ᵀ, i.e. Z_Bᵀ = −F⁻¹Wᵀ L_BB⁻ᵀ: one Cholesky of the stacked
+// [I − WWᵀ; −F⁻¹Wᵀ] gives both. Then F ← chol(I − WᵀW)·F. Level 3 throughout (≈ 3bM² + 2b²M
+// + M³ flops per block, against the row pass's O(M²) dependent scalar steps per row).
+// The blocks are [0, n mod b) (if not empty) then b rows each, the backward pass's partition.
+FactorStatus block_gram_generators(const MatrixXd& A, Index b, MatrixXd* T_blocks, MatrixXd* Z) {
+  const Index n = A.rows();
+  const Index m = A.cols();
+  T_blocks->resize(n, b);
+  Z->resize(n, m);
+  MatrixXd F = MatrixXd::Identity(m, m);  // upper, FᵀF = I − Σ_{i<j0} a_iᵀa_i
+  MatrixXd W(b, m);
+  MatrixXd stacked(b + m, b);
+  MatrixXd C(m, m);
+  MatrixXd F_next(m, m);
+  Index j0 = 0;
+  while (j0 < n) {
+    const Index rows = (j0 == 0 && n % b != 0) ? n % b : b;
+    const Index j1 = j0 + rows;
+    auto W_B = W.topRows(rows);
+    W_B = A.middleRows(j0, rows);
+    F.triangularView<Eigen::Upper>().solveInPlace<Eigen::OnTheRight>(W_B);  // W = A_B F⁻¹
+    auto P = stacked.topLeftCorner(rows + m, rows);
+    auto P_BB = P.topRows(rows);
+    auto P_XB = P.bottomRows(m);
+    P_BB.setIdentity();
+    P_BB.selfadjointView<Eigen::Lower>().rankUpdate(W_B, -1.0);  // I − WWᵀ, lower triangle
+    P_XB = -W_B.transpose();
+    F.triangularView<Eigen::Upper>().solveInPlace(P_XB);  // −F⁻¹Wᵀ
+    const Index failed = cholesky_columns_in_place(P);
+    if (failed >= 0) return FactorStatus::failure(j0 + failed);
+    T_blocks->block(j0, 0, rows, rows) = P_BB.triangularView<Eigen::Lower>().transpose();
+    Z->middleRows(j0, rows) = P_XB.transpose();
+    if (j1 < n) {
+      // I − WᵀW is definite iff I − WWᵀ is, to rounding: if this factor fails anyway, the
+      // pivots of the next block would be ≤ 0 too, so the failure is reported at row j1.
+      C.setIdentity();
+      C.selfadjointView<Eigen::Upper>().rankUpdate(W_B.transpose(), -1.0);
+      Eigen::LLT<Eigen::Ref<MatrixXd>, Eigen::Upper> llt(C);
+      if (llt.info() != Eigen::Success || !C.allFinite()) return FactorStatus::failure(j1);
+      F_next.noalias() = C.triangularView<Eigen::Upper>() * F;
+      F = F_next.triangularView<Eigen::Upper>();
+    }
+    j0 = j1;
+  }
+  return FactorStatus::success();
+}
+
 }  // namespace
 
 FactorStatus downdate_rank_m_sequential(Eigen::Ref<Eigen::MatrixXd> S, Eigen::MatrixXd U) {
@@ -138,21 +214,26 @@ FactorStatus downdate_rank_m_sequential(Eigen::Ref<Eigen::MatrixXd> S, Eigen::Ma
 }
 
 FactorStatus downdate_rank_m_blocked(Eigen::Ref<Eigen::MatrixXd> S, const Eigen::MatrixXd& A,
-                                     Eigen::Index block_rows) {
+                                     Eigen::Index block_rows, DowndateGenerators generators) {
   check_shapes("downdate_rank_m_blocked", S, A.rows());
   const Index n = S.rows();
   const Index m = A.cols();
   if (m == 0 || n == 0) return FactorStatus::success();
+  const Index b = std::max<Index>(1, std::min(block_rows, n));
 
+  // Both passes fail before S is touched. The block pass's partition, [0, n mod b) then b rows
+  // each, is the one the loop below walks backwards.
+  const bool by_blocks = generators == DowndateGenerators::kBlockGram;
   SemiseparableFactor T;
-  const FactorStatus status = semiseparable_generators(A, &T);
+  MatrixXd T_blocks;
+  const FactorStatus status =
+      by_blocks ? block_gram_generators(A, b, &T_blocks, &T.Z) : semiseparable_generators(A, &T);
   if (!status.ok) return status;
 
   // Backward over row blocks B = [j0, j1): S'_B = T_BB·S_B + Z_B·G, where G = Σ_{i≥j1} a_iᵀS_i
   // holds what the rows below contribute. Rows of S_B are zero left of j0 and G is zero left
   // of j1, so every product runs on those columns only. G is advanced with the old S_B, which
   // is why the new block is built aside and written last.
-  const Index b = std::max<Index>(1, std::min(block_rows, n));
   MatrixXd G = MatrixXd::Zero(m, n);
   MatrixXd T_block(b, b);
   MatrixXd new_rows(b, n);
@@ -166,8 +247,12 @@ FactorStatus downdate_rank_m_blocked(Eigen::Ref<Eigen::MatrixXd> S, const Eigen:
     const auto A_B = A.middleRows(j0, rows);
 
     auto T_BB = T_block.topLeftCorner(rows, rows);
-    T_BB.noalias() = Z_B * A_B.transpose();
-    T_BB.diagonal() = T.delta.segment(j0, rows);
+    if (by_blocks) {
+      T_BB = T_blocks.block(j0, 0, rows, rows);
+    } else {
+      T_BB.noalias() = Z_B * A_B.transpose();
+      T_BB.diagonal() = T.delta.segment(j0, rows);
+    }
     auto S_new = new_rows.topLeftCorner(rows, cols);
     S_new.noalias() = T_BB.triangularView<Eigen::Upper>() * S_B;
     if (below > 0) S_new.rightCols(below).noalias() += Z_B * G.rightCols(below);

@@ -27,7 +27,21 @@ FactorStatus downdate_rank_m_sequential(Eigen::Ref<Eigen::MatrixXd> S, Eigen::Ma
 // covariance itself, the same factor as M sequential downdates to rounding. Failure is found
 // in the forward pass: failed_index is the first j at which the leading (j+1)×(j+1) block of
 // I − AAᵀ is not positive definite (δ_j² ≤ 0 or non-finite), and S is left bit-identical.
+// (kBlockGram can also fail on chol(I − W_BᵀW_B) when rounding disagrees with the pivots just
+// taken; it then reports the first row after the block, whose pivot would be ≤ 0 too.)
+//
+// Two forward passes compute the same T (to rounding), selected by `generators`:
+// - kBlockGram (default): per block B of rows, W_B = A_B F⁻¹, T_BB = chol(I − W_B W_Bᵀ)ᵀ and
+//   F ← chol(I − W_BᵀW_B)·F, level-3 products on b×M and M×M matrices. Measured (one thread,
+//   n = 400, M = 24, b = 32) 0.72× the time of the row pass and 0.87–0.95× the whole downdate;
+//   as accurate (‖SᵀS − P'‖/‖P'‖ 0.5–0.7× the row pass's) and, in the Kalman test, still
+//   succeeding at a measurement noise 1.3–2.4× smaller than the row pass.
+// - kRowRotations: row by row, downdating F by one row of A with M Givens rotations (dchdd),
+//   O(nM²) in short dependent scalar chains; kept for comparison.
+enum class DowndateGenerators { kRowRotations, kBlockGram };
+
 FactorStatus downdate_rank_m_blocked(Eigen::Ref<Eigen::MatrixXd> S, const Eigen::MatrixXd& A,
-                                     Eigen::Index block_rows = 32);
+                                     Eigen::Index block_rows = 32,
+                                     DowndateGenerators generators = DowndateGenerators::kBlockGram);
 
 }  // namespace srslam

@@ -28,10 +28,18 @@ Index first_nonzero(const Eigen::Ref<Eigen::VectorXd>& v, Index end) {
 // bounded, which is what makes the downdate stable where the plain hyperbolic form is not.
 FactorStatus downdate_rows(Eigen::Ref<Eigen::MatrixXd> S, Eigen::Ref<Eigen::VectorXd> v, Index end) {
   const Index n = S.cols();
+  // An exactly zero row is a direction without uncertainty (an inverse-depth anchor copies the
+  // camera position, §5); a downdate in the range of SᵀS has no component there, so what v
+  // shows at such a row is rounding, dropped rather than failed on when it is that small.
+  const double rounding_level = kZeroRowRoundingRelTol * v.norm();
   for (Index j = first_nonzero(v, end); j < end; ++j) {
     const double vj = v(j);
     if (vj == 0.0) continue;
     const double sjj = S(j, j);
+    if (sjj == 0.0 && std::abs(vj) <= rounding_level && S.row(j).segment(j, n - j).isZero(0.0)) {
+      v(j) = 0.0;
+      continue;
+    }
     // (s − v)(s + v) keeps the relative accuracy that s² − v² loses when |v| ≈ s.
     const double pivot2 = (sjj - vj) * (sjj + vj);
     if (!(sjj > 0.0) || !(pivot2 > 0.0) || !std::isfinite(pivot2)) return FactorStatus::failure(j);

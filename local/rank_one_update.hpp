@@ -18,6 +18,9 @@ namespace srslam {
 // SᵀS ← SᵀS + vvᵀ by Givens rotations. Every rotated row ends with a positive diagonal.
 void update_rank1(Eigen::Ref<Eigen::MatrixXd> S, Eigen::Ref<Eigen::VectorXd> v);
 
+// A v entry at an exactly zero row of S up to this fraction of ‖v‖ is taken as rounding.
+constexpr double kZeroRowRoundingRelTol = 1e-10;
+
 // SᵀS ← SᵀS − vvᵀ by mixed hyperbolic rotations (the stable form of Bojanczyk, Brent, Van
 // Dooren and de Hoog). Needs positive diagonals on the rows it reaches. Returns failure(j) at
 // the first row j whose pivot would be ≤ 0 or non-finite (or whose diagonal already is); S is

@@ -1,6 +1,8 @@
 #include "local/srukf_dense.hpp"
 
 #include "common/error.hpp"
+#include "local/feature_deletion.hpp"
+#include "local/feature_initialisation.hpp"
 #include "local/rank_m_downdate.hpp"
 #include "local/rank_one_update.hpp"
 #include "local/upper_factor.hpp"
@@ -73,6 +75,18 @@ bool SrukfDenseFilter::update_state(const MeasurementDeviations& d, const SigmaW
   S_ = std::move(S);
   state_.x.noalias() += U * t;
   return true;
+}
+
+FeatureStatus SrukfDenseFilter::add_inverse_depth_features(const std::vector<NewFeature>& features, bool central) {
+  InverseDepthInitOptions o = inverse_depth_init_options(options_);
+  o.central_form = central;
+  forget_predicted_measurements();
+  return add_inverse_depth_features_srukf(camera_, o, features, &state_, &S_);
+}
+
+FeatureStatus SrukfDenseFilter::delete_features(const std::vector<long>& ids) {
+  forget_predicted_measurements();
+  return delete_features_factor(ids, &state_, &S_);
 }
 
 }  // namespace srslam

@@ -13,6 +13,8 @@ class SrukfDenseFilter : public UnscentedFilter {
   Eigen::MatrixXd covariance() const override { return S_.transpose() * S_; }
   void initialise(const FilterState& state, const Eigen::MatrixXd& covariance) override;
   const Eigen::MatrixXd& factor() const { return S_; }
+  FeatureStatus add_inverse_depth_features(const std::vector<NewFeature>& features, bool central) override;
+  FeatureStatus delete_features(const std::vector<long>& ids) override;
 
  protected:
   const Eigen::MatrixXd& sigma_factor() const override { return S_; }

@@ -3,6 +3,8 @@
 #include <Eigen/Cholesky>
 
 #include "common/error.hpp"
+#include "local/feature_deletion.hpp"
+#include "local/feature_initialisation.hpp"
 #include "local/upper_factor.hpp"
 
 namespace srslam {
@@ -61,6 +63,27 @@ bool UkfFilter::update_state(const MeasurementDeviations& d, const SigmaWeights&
   if (!accept(0.5 * (P + P.transpose()), why)) return false;
   state_.x.noalias() += Kt.transpose() * innov;
   return true;
+}
+
+FeatureStatus UkfFilter::add_inverse_depth_features(const std::vector<NewFeature>& features, bool central) {
+  InverseDepthInitOptions o = inverse_depth_init_options(options_);
+  o.central_form = central;
+  forget_predicted_measurements();
+  return add_inverse_depth_features_ukf(camera_, o, features, &state_, &P_, &S_);
+}
+
+FeatureStatus UkfFilter::delete_features(const std::vector<long>& ids) {
+  // Marginalising P drops rows and columns; the factor of the marginal is then re-taken so it
+  // stays the canonical one the SRUKF's Givens deletion produces.
+  forget_predicted_measurements();
+  FilterState state = state_;
+  Eigen::MatrixXd P = P_;
+  const FeatureStatus s = delete_features_dense(ids, &state, &P);
+  if (!s.ok) return s;
+  std::string why;
+  if (!accept(std::move(P), &why)) return FeatureStatus::failure(FeatureStatus::Code::not_semidefinite, -1, why);
+  state_ = std::move(state);
+  return s;
 }
 
 }  // namespace srslam

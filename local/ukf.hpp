@@ -12,6 +12,8 @@ class UkfFilter final : public UnscentedFilter {
       : UnscentedFilter("ukf", camera, options) {}
   Eigen::MatrixXd covariance() const override { return P_; }
   void initialise(const FilterState& state, const Eigen::MatrixXd& covariance) override;
+  FeatureStatus add_inverse_depth_features(const std::vector<NewFeature>& features, bool central) override;
+  FeatureStatus delete_features(const std::vector<long>& ids) override;
 
  protected:
   const Eigen::MatrixXd& sigma_factor() const override { return S_; }

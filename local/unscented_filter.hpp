@@ -26,6 +26,13 @@ class UnscentedFilter : public Filter {
   virtual bool update_state(const MeasurementDeviations& d, const SigmaWeights& w, const Eigen::VectorXd& innovation,
                             std::string* why) = 0;
 
+  // The state's layout changed (features added or deleted): the last predicted measurements
+  // refer to entries that moved, so an update must predict them again.
+  void forget_predicted_measurements() {
+    targets_.clear();
+    projections_ = SigmaProjections{};
+  }
+
   double pixel_variance() const { return options_.sigma_pixel_px * options_.sigma_pixel_px; }
 
  private:

@@ -28,3 +28,4 @@ srslam_test(test_feature_lifecycle)
 # Kernel benchmarks (Google Benchmark): built with the tests, run by hand, never by ctest.
 add_executable(bench_local_kernels benchmarks/bench_local_kernels.cpp)
 target_link_libraries(bench_local_kernels PRIVATE srslam_local benchmark::benchmark)
+srslam_test(test_filter_lifecycle_identity)

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <ostream>
 #include <random>
@@ -198,12 +199,21 @@ TEST(RankOne, SemidefiniteDowndateStopsBeforeTheZeroRows) {
   EXPECT_TRUE((S.bottomRows(3).array() == 0.0).all());
   EXPECT_TRUE((S.topLeftCorner(n - 3, n - 3).diagonal().array() > 0.0).all());
 
-  // Without the stop, the rounding left in v meets a zero pivot.
+  // Without the stop, the rounding left in v meets the zero rows; the plain downdate takes
+  // it as rounding (below kZeroRowRoundingRelTol·‖v‖) and gives the same factor, while a real
+  // component still fails, at the zero row that carries it.
+  const MatrixXd S_stopped = S;
   S = S0;
   work = v;
+  ASSERT_TRUE(downdate_rank1(S, work).ok);
+  EXPECT_LT(relative(S, S_stopped), 1e-14);
+  EXPECT_TRUE((S.bottomRows(3).array() == 0.0).all());
+  S = S0;
+  work = v;
+  work(n - 1) += 1e-3 * v.norm();
   const FactorStatus plain = downdate_rank1(S, work);
   EXPECT_FALSE(plain.ok);
-  EXPECT_EQ(plain.failed_index, n - 3);
+  EXPECT_EQ(plain.failed_index, n - 1);
 
   // A component along a direction the factor does not have cannot be downdated.
   S = S0;
@@ -223,6 +233,12 @@ struct RankMCase {
 
 void PrintTo(const RankMCase& c, std::ostream* os) { *os << "n=" << c.n << " M=" << c.m; }
 
+constexpr DowndateGenerators kBothPasses[] = {DowndateGenerators::kRowRotations, DowndateGenerators::kBlockGram};
+
+const char* name(DowndateGenerators generators) {
+  return generators == DowndateGenerators::kRowRotations ? "rows" : "block-gram";
+}
+
 class RankMDowndate : public ::testing::TestWithParam<RankMCase> {};
 
 TEST_P(RankMDowndate, BlockedEqualsSequential) {
@@ -237,13 +253,15 @@ TEST_P(RankMDowndate, BlockedEqualsSequential) {
   EXPECT_LT(relative(gram(sequential), expected), 1e-12);
   EXPECT_TRUE(is_canonical_upper(sequential));
 
-  for (const Index block : {1, 7, 64, 1000}) {
-    MatrixXd blocked = S0;
-    const FactorStatus status = downdate_rank_m_blocked(blocked, A, block);
-    ASSERT_TRUE(status.ok) << "block " << block;
-    EXPECT_LT(relative(gram(blocked), expected), 1e-12) << "block " << block;
-    EXPECT_TRUE(is_canonical_upper(blocked)) << "block " << block;
-    EXPECT_LT(relative(blocked, sequential), 1e-10) << "block " << block;
+  for (const auto generators : kBothPasses) {
+    for (const Index block : {1, 7, 32, 64, 1000}) {
+      MatrixXd blocked = S0;
+      const FactorStatus status = downdate_rank_m_blocked(blocked, A, block, generators);
+      ASSERT_TRUE(status.ok) << "block " << block << " " << name(generators);
+      EXPECT_LT(relative(gram(blocked), expected), 1e-12) << "block " << block << " " << name(generators);
+      EXPECT_TRUE(is_canonical_upper(blocked)) << "block " << block << " " << name(generators);
+      EXPECT_LT(relative(blocked, sequential), 1e-10) << "block " << block << " " << name(generators);
+    }
   }
 }
 
@@ -262,13 +280,15 @@ TEST(RankMDowndate, BlockedAndSequentialFailAtTheSameScale) {
   for (const double sigma : {0.9, 0.999, 0.99999, 1.00001, 1.001, 1.1}) {
     const MatrixXd A = with_largest_singular_value(A0, sigma);
     MatrixXd sequential = S0;
-    MatrixXd blocked = S0;
     const bool sequential_ok = downdate_rank_m_sequential(sequential, S0.transpose() * A).ok;
-    const FactorStatus status = downdate_rank_m_blocked(blocked, A, 16);
     EXPECT_EQ(sequential_ok, sigma < 1.0) << sigma;
-    EXPECT_EQ(status.ok, sigma < 1.0) << sigma;
-    if (!status.ok) {
-      EXPECT_TRUE((blocked.array() == S0.array()).all()) << sigma;
+    for (const auto generators : kBothPasses) {
+      MatrixXd blocked = S0;
+      const FactorStatus status = downdate_rank_m_blocked(blocked, A, 16, generators);
+      EXPECT_EQ(status.ok, sigma < 1.0) << sigma << " " << name(generators);
+      if (!status.ok) {
+        EXPECT_TRUE((blocked.array() == S0.array()).all()) << sigma << " " << name(generators);
+      }
     }
   }
 }
@@ -285,30 +305,38 @@ TEST(RankMDowndate, BlockedAndSequentialFailAtTheSameMeasurementNoise) {
   const MatrixXd H = gaussian(m, n, rng);
   const MatrixXd P = gram(S0);
   double first_sequential_failure = 0.0;
-  double first_blocked_failure = 0.0;
+  double first_blocked_failure[2] = {0.0, 0.0};
   for (double noise = 1.0; noise > 1e-11; noise /= std::sqrt(10.0)) {
     const MatrixXd Pyy = H * P * H.transpose() + noise * noise * MatrixXd::Identity(m, m);
     const MatrixXd Sy = Pyy.llt().matrixU();
     const MatrixXd A = Sy.transpose().triangularView<Eigen::Lower>().solve(H * S0.transpose()).transpose();
     MatrixXd sequential = S0;
-    MatrixXd blocked = S0;
     const bool sequential_ok = downdate_rank_m_sequential(sequential, S0.transpose() * A).ok;
-    const bool blocked_ok = downdate_rank_m_blocked(blocked, A).ok;
     if (!sequential_ok && first_sequential_failure == 0.0) first_sequential_failure = noise;
-    if (!blocked_ok && first_blocked_failure == 0.0) first_blocked_failure = noise;
+    const MatrixXd K = P * H.transpose() * Pyy.llt().solve(MatrixXd::Identity(m, m));
+    const MatrixXd expected = P - K * Pyy * K.transpose();
     if (noise >= 1e-4) {
-      ASSERT_TRUE(sequential_ok && blocked_ok) << noise;
-      const MatrixXd K = P * H.transpose() * Pyy.llt().solve(MatrixXd::Identity(m, m));
-      const MatrixXd expected = P - K * Pyy * K.transpose();
-      EXPECT_LT(relative(gram(blocked), expected), 1e-12) << noise;
+      ASSERT_TRUE(sequential_ok) << noise;
       EXPECT_LT(relative(gram(sequential), expected), 1e-12) << noise;
     }
+    for (int pass = 0; pass < 2; ++pass) {
+      MatrixXd blocked = S0;
+      const bool blocked_ok = downdate_rank_m_blocked(blocked, A, 32, kBothPasses[pass]).ok;
+      if (!blocked_ok && first_blocked_failure[pass] == 0.0) first_blocked_failure[pass] = noise;
+      if (noise >= 1e-4) {
+        ASSERT_TRUE(blocked_ok) << noise << " " << name(kBothPasses[pass]);
+        EXPECT_LT(relative(gram(blocked), expected), 1e-12) << noise << " " << name(kBothPasses[pass]);
+      }
+    }
   }
+  std::printf("first failing noise: sequential %.3g, rows %.3g, block-gram %.3g\n", first_sequential_failure,
+              first_blocked_failure[0], first_blocked_failure[1]);
   ASSERT_GT(first_sequential_failure, 0.0);
-  ASSERT_GT(first_blocked_failure, 0.0);
-  EXPECT_LE(std::max(first_sequential_failure, first_blocked_failure) /
-                std::min(first_sequential_failure, first_blocked_failure),
-            10.0 + 1e-9);
+  for (const double first_failure : first_blocked_failure) {
+    ASSERT_GT(first_failure, 0.0);
+    EXPECT_LE(std::max(first_sequential_failure, first_failure) / std::min(first_sequential_failure, first_failure),
+              10.0 + 1e-9);
+  }
 }
 
 TEST(RankMDowndate, BlockedFailureIndexIsTheFirstIndefiniteLeadingBlock) {
@@ -325,11 +353,15 @@ TEST(RankMDowndate, BlockedFailureIndexIsTheFirstIndefiniteLeadingBlock) {
   ASSERT_LT(largest_singular_value(A.topRows(expected)), 1.0 - 1e-6);  // a clean crossing
   std::mt19937 rng_s(38);
   const MatrixXd S0 = random_factor(n, rng_s);
-  MatrixXd S = S0;
-  const FactorStatus status = downdate_rank_m_blocked(S, A, 64);
-  EXPECT_FALSE(status.ok);
-  EXPECT_EQ(status.failed_index, expected);
-  EXPECT_TRUE((S.array() == S0.array()).all());
+  for (const auto generators : kBothPasses) {
+    for (const Index block : {7, 64}) {
+      MatrixXd S = S0;
+      const FactorStatus status = downdate_rank_m_blocked(S, A, block, generators);
+      EXPECT_FALSE(status.ok) << block << " " << name(generators);
+      EXPECT_EQ(status.failed_index, expected) << block << " " << name(generators);
+      EXPECT_TRUE((S.array() == S0.array()).all()) << block << " " << name(generators);
+    }
+  }
 }
 
 // ---------------------------------------------------------------- canonical factors

@@ -40,6 +40,17 @@ void BM_DowndateBlocked(benchmark::State& st) {
                                               benchmark::Counter::kIsIterationInvariantRate, benchmark::Counter::kIs1000);
 }
 
+// The two forward passes side by side: args n, M, block rows, pass (0 rows, 1 blocks).
+void BM_DowndateGenerators(benchmark::State& st) {
+  const DowndateCase c(st.range(0), st.range(1));
+  const auto generators = st.range(3) == 0 ? DowndateGenerators::kRowRotations : DowndateGenerators::kBlockGram;
+  for (auto _ : st) {
+    Eigen::MatrixXd S = c.S;
+    benchmark::DoNotOptimize(downdate_rank_m_blocked(S, c.A, st.range(2), generators).ok);
+  }
+  st.SetLabel(st.range(3) == 0 ? "rows" : "block-gram");
+}
+
 void BM_DowndateSequential(benchmark::State& st) {
   const DowndateCase c(st.range(0), st.range(1));
   const Eigen::MatrixXd U = c.S.transpose() * c.A;
@@ -73,6 +84,9 @@ void BM_CholeskySemidefinite(benchmark::State& st) {  // the UKF's factorisation
 }
 
 BENCHMARK(BM_DowndateBlocked)->Args({200, 24})->Args({400, 24})->Args({800, 24})->Args({1600, 24});
+BENCHMARK(BM_DowndateGenerators)
+    ->ArgsProduct({{200, 400, 800, 1600}, {24, 40}, {16, 32, 48, 64}, {0, 1}})
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_DowndateSequential)->Args({200, 24})->Args({400, 24})->Args({800, 24});
 BENCHMARK(BM_CopyFactor)->Args({400, 24})->Args({1600, 24});
 BENCHMARK(BM_QrTallSkinny)->Args({200, 24})->Args({400, 24})->Args({800, 24});
