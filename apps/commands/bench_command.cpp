@@ -185,10 +185,13 @@ int run_bench(const BenchCommandOptions& o) {
     out["ratio_srukf_ekf"] = ratio;
     for (size_t i = 0; i < sizes.size(); ++i) std::printf("srukf/ekf at N = %ld: %.2f\n", sizes[i], ratio[i]);
   }
-  out["identity"]["max_rel_diff_mean"] = max_mean;
-  out["identity"]["max_rel_diff_cov"] = max_cov;
-  std::printf("gemm %.1f GFLOP/s; srukf vs ukf: mean %.3g, covariance %.3g\n", out["gemm_gflops"].get<double>(),
-              max_mean, max_cov);
+  const bool with_ukf = std::find(filters.begin(), filters.end(), "ukf") != filters.end();
+  // Without the UKF there is nothing to compare against: null, not a reassuring zero.
+  out["identity"]["max_rel_diff_mean"] = with_ukf ? nlohmann::json(max_mean) : nlohmann::json();
+  out["identity"]["max_rel_diff_cov"] = with_ukf ? nlohmann::json(max_cov) : nlohmann::json();
+  std::printf("gemm %.1f GFLOP/s", out["gemm_gflops"].get<double>());
+  if (with_ukf) std::printf("; srukf vs ukf: mean %.3g, covariance %.3g", max_mean, max_cov);
+  std::printf("\n");
   if (!o.json_path.empty()) write_file_atomically(o.json_path, out.dump(2) + "\n");
   if (!o.plot_path.empty()) {
     std::vector<PlotSeries> series;
