@@ -3,7 +3,6 @@
 // unscented filters keep one mean and covariance. The EKF runs the same schedule.
 #include <gtest/gtest.h>
 
-#include <map>
 #include <set>
 
 #include "apps/experiments/filter_experiment.hpp"
@@ -11,34 +10,6 @@
 
 namespace srslam {
 namespace {
-
-// Targets of frame f for whatever the reference filter holds now, looked up by id.
-FrameMeasurements measurements_for_layout(const Dataset& data, long f, const MapLayout& layout, size_t max_observed) {
-  std::map<long, size_t> entry_of;
-  for (size_t k = 0; k < layout.entries.size(); ++k) entry_of[layout.entries[k].id] = k;
-  std::map<long, Eigen::Vector3d> known;
-  for (const Landmark& k : data.known_points) known[k.id] = k.position;
-  FrameMeasurements m;
-  std::vector<Eigen::Vector2d> z;
-  const auto [lo, hi] = data.observations_of_frame(f);
-  for (size_t i = lo; i < hi && m.targets.size() < max_observed; ++i) {
-    const Observation& ob = data.observations[i];
-    MeasurementTarget t;
-    if (known.count(ob.landmark_id)) {
-      t.kind = MeasurementTarget::Kind::known_point;
-      t.known_point = known[ob.landmark_id];
-    } else if (entry_of.count(ob.landmark_id)) {
-      t.entry = entry_of[ob.landmark_id];
-    } else {
-      continue;
-    }
-    m.targets.push_back(t);
-    z.push_back(ob.uv);
-  }
-  m.z.resize(2 * static_cast<Eigen::Index>(z.size()));
-  for (size_t k = 0; k < z.size(); ++k) m.z.segment<2>(2 * static_cast<Eigen::Index>(k)) = z[k];
-  return m;
-}
 
 // With the paper's weights the W0 term of an initialisation can sit at the edge of
 // indefiniteness (measured: one SRUKF passed and its twin, 1e-12 away, failed at row 99 of the
@@ -75,7 +46,7 @@ TEST_P(LifecycleIdentity, AddMeasureAndDeleteInLockstep) {
   for (const Landmark& k : data.known_points) known_ids.insert(k.id);
   for (long f = 1; f < so.frames; ++f) {
     const double dt = data.groundtruth[f].timestamp_s - data.groundtruth[f - 1].timestamp_s;
-    runner.step(dt, measurements_for_layout(data, f, ref.state().layout, 12));
+    runner.step(dt, frame_measurements(data, f, ref.state().layout, 12));
     if (f % 40 == 0) {
       // Three landmarks seen now and not in the state start as inverse depth, in one batch.
       std::set<long> in_state;

@@ -127,7 +127,8 @@ int run_bench(const BenchCommandOptions& o) {
       if (filters[f] == "ukf") ukf = ptrs[f];
     for (long frame = 1; frame < o.frames; ++frame) {
       const double dt = data.groundtruth[frame].timestamp_s - data.groundtruth[frame - 1].timestamp_s;
-      const LockstepStep s = runner.step(dt, frame_measurements(data, frame, start, static_cast<size_t>(o.observed)));
+      const LockstepStep s =
+          runner.step(dt, frame_measurements(data, frame, start.state.layout, static_cast<size_t>(o.observed)));
       for (size_t f = 0; f < filters.size(); ++f) {
         if (!s.predict[f].ok || (!s.update.empty() && !s.update[f].ok))
           throw InputError("bench: filter " + filters[f] + " failed at N = " + std::to_string(N) + ", frame " +

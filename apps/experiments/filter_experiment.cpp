@@ -59,9 +59,9 @@ ExperimentStart build_xyz_start(const Dataset& data, const XyzMapOptions& o) {
   return s;
 }
 
-FrameMeasurements frame_measurements(const Dataset& data, long frame, const ExperimentStart& start, size_t max_observed) {
+FrameMeasurements frame_measurements(const Dataset& data, long frame, const MapLayout& layout, size_t max_observed) {
   std::map<long, size_t> entry_of;
-  for (size_t k = 0; k < start.feature_ids.size(); ++k) entry_of[start.feature_ids[k]] = k;
+  for (size_t k = 0; k < layout.entries.size(); ++k) entry_of[layout.entries[k].id] = k;
   std::map<long, Eigen::Vector3d> known;
   for (const Landmark& k : data.known_points) known[k.id] = k.position;
   FrameMeasurements m;

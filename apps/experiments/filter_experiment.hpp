@@ -34,14 +34,13 @@ struct ExperimentStart {
 // the camera starts at the ground truth of frame 0 with a small uncertainty.
 ExperimentStart build_xyz_start(const Dataset& data, const XyzMapOptions& options);
 
-// Targets and pixels of one frame: the state's features and the known points observed in it,
-// at most max_observed of them, in a fixed order.
+// Targets and pixels of one frame: the features of `layout` (found by id) and the known points
+// observed in it, at most max_observed of them, in the order of the observations.
 struct FrameMeasurements {
   std::vector<MeasurementTarget> targets;
   Eigen::VectorXd z;
 };
-FrameMeasurements frame_measurements(const Dataset& data, long frame, const ExperimentStart& start,
-                                     size_t max_observed);
+FrameMeasurements frame_measurements(const Dataset& data, long frame, const MapLayout& layout, size_t max_observed);
 
 struct StepTimes {
   double predict_ms = 0, innovation_ms = 0, update_ms = 0;
