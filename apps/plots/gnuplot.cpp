@@ -37,8 +37,7 @@ void write_plot_png(const std::string& path, const std::vector<PlotSeries>& seri
          << quoted(o.y_label) << "\nset grid\nset key left top\n";
   if (o.log_x) script << "set logscale x\n";
   if (o.log_y) script << "set logscale y\n";
-  for (const auto& [y, unused] : o.horizontal_lines) {
-    (void)unused;
+  for (double y : o.horizontal_lines_y) {
     script << "set arrow from graph 0, first " << y << " to graph 1, first " << y << " nohead dt 2 lc rgb 'gray40'\n";
   }
   script << "plot ";

@@ -18,7 +18,7 @@ struct PlotOptions {
   std::string title, x_label, y_label;
   bool log_x = false, log_y = false;
   int width_px = 900, height_px = 600;
-  std::vector<std::pair<double, double>> horizontal_lines;  // (y, unused) reference levels
+  std::vector<double> horizontal_lines_y;  // dashed reference levels, e.g. χ² bounds
 };
 
 // Throws InputError naming the path when gnuplot is missing or fails.
