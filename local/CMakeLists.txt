@@ -14,5 +14,6 @@ add_library(srslam_local
   filter_factory.cpp
   feature_initialisation.cpp
   feature_deletion.cpp
+  feature_conversion.cpp
 )
 target_link_libraries(srslam_local PUBLIC srslam_common OpenMP::OpenMP_CXX)
