@@ -2,6 +2,7 @@
 
 #include <Eigen/Cholesky>
 
+#include "local/feature_conversion.hpp"
 #include "local/feature_deletion.hpp"
 #include "local/feature_initialisation.hpp"
 #include "local/measurement_model.hpp"
@@ -142,6 +143,12 @@ FeatureStatus EkfFilter::delete_features(const std::vector<long>& ids) {
   rows_.clear();
   predictable_.clear();
   return delete_features_dense(ids, &state_, &P_);
+}
+
+FeatureStatus EkfFilter::convert_to_xyz(long id, bool) {
+  rows_.clear();
+  predictable_.clear();
+  return convert_to_xyz_ekf(id, &state_, &P_);
 }
 
 }  // namespace srslam

@@ -17,6 +17,7 @@ class EkfFilter final : public Filter {
   StepResult update(const std::vector<size_t>& chosen, const Eigen::VectorXd& z, StepForm form) override;
   FeatureStatus add_inverse_depth_features(const std::vector<NewFeature>& features, bool central) override;
   FeatureStatus delete_features(const std::vector<long>& ids) override;
+  FeatureStatus convert_to_xyz(long id, bool central) override;
 
  private:
   struct SparseRow {  // one target: d h / d[r, δφ] and d h / d entry

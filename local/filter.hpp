@@ -76,6 +76,8 @@ class Filter {
   virtual FeatureStatus add_inverse_depth_features(const std::vector<NewFeature>& features, bool central) = 0;
   // Deletion is marginalisation; the other features keep their ids.
   virtual FeatureStatus delete_features(const std::vector<long>& ids) = 0;
+  // Inverse depth → XYZ for one entry (ALGORITHM.md §6); it keeps its id and place.
+  virtual FeatureStatus convert_to_xyz(long id, bool central) = 0;
 
  protected:
   Eigen::Vector3d camera_position() const { return state_.x.segment<3>(state_.layout.camera_offset() + kCamPos); }

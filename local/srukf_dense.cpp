@@ -1,6 +1,7 @@
 #include "local/srukf_dense.hpp"
 
 #include "common/error.hpp"
+#include "local/feature_conversion.hpp"
 #include "local/feature_deletion.hpp"
 #include "local/feature_initialisation.hpp"
 #include "local/rank_m_downdate.hpp"
@@ -87,6 +88,13 @@ FeatureStatus SrukfDenseFilter::add_inverse_depth_features(const std::vector<New
 FeatureStatus SrukfDenseFilter::delete_features(const std::vector<long>& ids) {
   forget_predicted_measurements();
   return delete_features_factor(ids, &state_, &S_);
+}
+
+FeatureStatus SrukfDenseFilter::convert_to_xyz(long id, bool central) {
+  ConversionOptions o = conversion_options(options_);
+  o.central_form = central;
+  forget_predicted_measurements();
+  return convert_to_xyz_factor(id, o, &state_, &S_);
 }
 
 }  // namespace srslam

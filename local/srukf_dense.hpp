@@ -15,6 +15,7 @@ class SrukfDenseFilter : public UnscentedFilter {
   const Eigen::MatrixXd& factor() const { return S_; }
   FeatureStatus add_inverse_depth_features(const std::vector<NewFeature>& features, bool central) override;
   FeatureStatus delete_features(const std::vector<long>& ids) override;
+  FeatureStatus convert_to_xyz(long id, bool central) override;
 
  protected:
   const Eigen::MatrixXd& sigma_factor() const override { return S_; }

@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 
 #include "common/error.hpp"
+#include "local/feature_conversion.hpp"
 #include "local/feature_deletion.hpp"
 #include "local/feature_initialisation.hpp"
 #include "local/upper_factor.hpp"
@@ -84,6 +85,13 @@ FeatureStatus UkfFilter::delete_features(const std::vector<long>& ids) {
   if (!accept(std::move(P), &why)) return FeatureStatus::failure(FeatureStatus::Code::not_semidefinite, -1, why);
   state_ = std::move(state);
   return s;
+}
+
+FeatureStatus UkfFilter::convert_to_xyz(long id, bool central) {
+  ConversionOptions o = conversion_options(options_);
+  o.central_form = central;
+  forget_predicted_measurements();
+  return convert_to_xyz_ukf(id, o, &state_, &P_, &S_);
 }
 
 }  // namespace srslam

@@ -14,6 +14,7 @@ class UkfFilter final : public UnscentedFilter {
   void initialise(const FilterState& state, const Eigen::MatrixXd& covariance) override;
   FeatureStatus add_inverse_depth_features(const std::vector<NewFeature>& features, bool central) override;
   FeatureStatus delete_features(const std::vector<long>& ids) override;
+  FeatureStatus convert_to_xyz(long id, bool central) override;
 
  protected:
   const Eigen::MatrixXd& sigma_factor() const override { return S_; }

@@ -6,6 +6,7 @@
 #include <set>
 
 #include "apps/experiments/filter_experiment.hpp"
+#include "local/feature_conversion.hpp"
 #include "datasets/synthetic_world.hpp"
 
 namespace srslam {
@@ -41,7 +42,7 @@ TEST_P(LifecycleIdentity, AddMeasureAndDeleteInLockstep) {
   LockstepRunner runner(all);
   Filter& ref = *all[0];
   double max_mean = 0, max_cov = 0;
-  long added = 0, deleted = 0;
+  long added = 0, deleted = 0, converted = 0;
   std::set<long> known_ids;
   for (const Landmark& k : data.known_points) known_ids.insert(k.id);
   for (long f = 1; f < so.frames; ++f) {
@@ -68,6 +69,34 @@ TEST_P(LifecycleIdentity, AddMeasureAndDeleteInLockstep) {
       }
       added += static_cast<long>(batch.size());
     }
+    if (f % 60 == 50) {
+      // The inverse-depth feature with the lowest linearity index becomes XYZ once that index
+      // is below the default 0.1, in lockstep like the other operations. (Converting a fresh
+      // feature, ρ = 1 ± 1, fails under cubature's γ = √N: its sigma points cross ρ = 0.)
+      long id = -1;
+      double lowest = 1e300;
+      const Eigen::MatrixXd P = ref.covariance();
+      for (size_t k = 0; k < ref.state().layout.entries.size(); ++k) {
+        const MapEntry& e = ref.state().layout.entries[k];
+        if (e.kind != MapEntryKind::inverse_depth) continue;
+        const double L = linearity_index(ref.state(), k, P.block<6, 6>(e.offset, e.offset));
+        if (L < lowest) lowest = L, id = e.id;
+      }
+      if (id >= 0 && lowest < ConversionOptions{}.linearity_threshold) {
+        std::printf("frame %ld: converting %ld, linearity index %.3g\n", f, id, lowest);
+        const FeatureStatus r = ref.convert_to_xyz(id, false);
+        const bool central = !r.ok;
+        if (central) {
+          const FeatureStatus rc = ref.convert_to_xyz(id, true);
+          ASSERT_TRUE(rc.ok) << "frame " << f << ": " << r.what << "; central: " << rc.what;
+        }
+        for (size_t k = 1; k < all.size(); ++k) {
+          const FeatureStatus rk = all[k]->convert_to_xyz(id, central);
+          ASSERT_TRUE(rk.ok) << all[k]->name() << " frame " << f << ": " << rk.what;
+        }
+        ++converted;
+      }
+    }
     if (f % 60 == 30) {
       // The first and a middle feature go.
       const auto& e = ref.state().layout.entries;
@@ -85,9 +114,10 @@ TEST_P(LifecycleIdentity, AddMeasureAndDeleteInLockstep) {
     }
     ASSERT_EQ(all[3]->state().layout.state_dim(), ref.state().layout.state_dim());
   }
-  std::printf("added %ld, deleted %ld, final N %ld: max mean %.3g, max covariance %.3g, recoveries %ld\n", added,
-              deleted, static_cast<long>(ref.state().x.size()), max_mean, max_cov, ref.recoveries());
+  std::printf("added %ld, converted %ld, deleted %ld, final N %ld: max mean %.3g, max covariance %.3g, recoveries %ld\n",
+              added, converted, deleted, static_cast<long>(ref.state().x.size()), max_mean, max_cov, ref.recoveries());
   EXPECT_GT(added, 10);
+  EXPECT_GE(converted, 2);
   EXPECT_LE(max_mean, 1e-9);
   EXPECT_LE(max_cov, 1e-9);
   // The inverse-depth features were measured: their depth uncertainty shrank from σ_ρ = 1.
