@@ -176,6 +176,18 @@ struct Moments {
   VectorXd mean;
   MatrixXd P;
 };
+
+// Mean and covariance of sigma-point images y0 (the centre) and ys (the ± pairs), summed as
+// written in the books, with the weights of the scheme under test.
+inline Moments weighted_moments(const SigmaWeights& w, const VectorXd& y0, const std::vector<VectorXd>& ys) {
+  Moments m;
+  m.mean = w.w_mean0 * y0;
+  for (const VectorXd& y : ys) m.mean += w.w_i * y;
+  const VectorXd ref = w.about_central ? y0 : m.mean;
+  m.P = w.w_cov0 * (y0 - m.mean) * (y0 - m.mean).transpose();
+  for (const VectorXd& y : ys) m.P += w.w_i * (y - ref) * (y - ref).transpose();
+  return m;
+}
 // The plain unscented transform, every sigma point through g, sums as written in the books.
 inline Moments oracle(const PinholeRadTanCamera& cam, const InverseDepthInitOptions& o, const std::vector<NewFeature>& f,
                const Case& cs) {
@@ -190,13 +202,7 @@ inline Moments oracle(const PinholeRadTanCamera& cam, const InverseDepthInitOpti
       for (Index j = 0; j < k; ++j) y(c + 6 * j) = y0(c + 6 * j) + std::remainder(y(c + 6 * j) - y0(c + 6 * j), 2 * M_PI);
       ys.push_back(y);
     }
-  Moments m;
-  m.mean = w.w_mean0 * y0;
-  for (const VectorXd& y : ys) m.mean += w.w_i * y;
-  const VectorXd ref = w.about_central ? y0 : m.mean;
-  m.P = w.w_cov0 * (y0 - m.mean) * (y0 - m.mean).transpose();
-  for (const VectorXd& y : ys) m.P += w.w_i * (y - ref) * (y - ref).transpose();
-  return m;
+  return weighted_moments(w, y0, ys);
 }
 
 inline InverseDepthInitOptions options_for(const SigmaScheme& s) {

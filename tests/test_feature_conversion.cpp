@@ -34,13 +34,7 @@ Moments conversion_oracle(const SigmaScheme& scheme, bool central, Index o, cons
   std::vector<VectorXd> ys;
   for (Index i = 0; i < N; ++i)
     for (double s : {1.0, -1.0}) ys.push_back(conversion_function(o, x + s * w.gamma * S.row(i).transpose()));
-  Moments m;
-  m.mean = w.w_mean0 * y0;
-  for (const VectorXd& y : ys) m.mean += w.w_i * y;
-  const VectorXd ref = w.about_central ? y0 : m.mean;
-  m.P = w.w_cov0 * (y0 - m.mean) * (y0 - m.mean).transpose();
-  for (const VectorXd& y : ys) m.P += w.w_i * (y - ref) * (y - ref).transpose();
-  return m;
+  return weighted_moments(w, y0, ys);
 }
 
 ConversionOptions conv_options(const SigmaScheme& s, bool central = false) {
