@@ -7,9 +7,11 @@ add_library(srslam_common
   trajectory_io.cpp
   text_table.cpp
   atomic_file.cpp
+  submap_io.cpp
   config.cpp
   alignment.cpp
   trajectory_metrics.cpp
+  chi_squared.cpp
 )
 target_link_libraries(srslam_common PUBLIC srslam_options Eigen3::Eigen ${OpenCV_LIBS} nlohmann_json::nlohmann_json)
 target_include_directories(srslam_common SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

@@ -1,0 +1,64 @@
+#pragma once
+// The Submap record: everything the global layer knows about a closed local map, and
+// everything a resumed run needs to start the next one. The global layer never sees a
+// filter; it sees this (ARCHITECTURE.md).
+//
+// Frames: each submap has its own base frame B, the camera pose at the moment the submap
+// opened (exact by construction). Poses are T_B_C (camera → base); feature positions are in B.
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "common/se3.hpp"
+
+namespace srslam {
+
+struct SubmapFeature {
+  long id = 0;
+  Eigen::Vector3d position_base = Eigen::Vector3d::Zero();  // XYZ in the base frame
+  bool inherited = false;  // came in with the hand-off (shared with the previous submap)
+};
+
+// The filter state the next submap started from, as plain arrays (common/ cannot name the
+// local layer's types). Enough to re-create the filter bit for bit on --resume.
+struct SubmapHandoff {
+  Eigen::VectorXd mean;                  // [map | camera], the local layer's ordering
+  Eigen::MatrixXd sqrt_covariance;       // upper factor S, SᵀS = P
+  Eigen::Matrix3d rotation_reference = Eigen::Matrix3d::Identity();  // R_E
+  std::vector<long> entry_ids;           // map entries in state order
+  std::vector<uint8_t> entry_kinds;      // 0 = xyz, 1 = inverse depth, per entry
+  std::string rng_state;                 // textual std::mt19937_64 state of the run
+};
+
+// ORB descriptors at the submap's features, when images exist (empty for synthetic data).
+struct SubmapAppearance {
+  std::vector<long> feature_ids;         // one per descriptor row
+  std::vector<uint8_t> descriptors;      // feature_ids.size() × descriptor_bytes
+  int descriptor_bytes = 32;
+};
+
+struct Submap {
+  static constexpr uint32_t kFormatVersion = 1;
+
+  long id = 0;                   // also the id of its base
+  long previous_id = -1;         // odometry link; -1 for the first one or after a lost track
+  bool closed_by_lost_track = false;
+  long first_frame = 0, last_frame = -1;      // frames covered, inclusive
+  std::vector<double> frame_timestamps_s;     // one per covered frame
+  std::vector<SE3> frame_poses_base;          // T_B_C per covered frame
+  SE3 end_pose_base;                          // T_B_C at the close: the next submap's base
+
+  std::vector<SubmapFeature> features;
+
+  // Square-root information of what this submap's own measurements added (ALGORITHM.md §9),
+  // over the exported vector [feature positions (3 each, in `features` order) | end pose δ(6)],
+  // the pose perturbed on the right, δ = [δρ; δφ]. Upper, one row per kept direction.
+  Eigen::MatrixXd sqrt_information;
+  long null_directions_dropped = 0;  // directions removed by the rank-revealing factor
+
+  SubmapHandoff handoff;
+  SubmapAppearance appearance;
+};
+
+}  // namespace srslam

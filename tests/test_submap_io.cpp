@@ -1,0 +1,398 @@
+#include "common/submap_io.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "common/error.hpp"
+#include "tests/test_support.hpp"
+
+namespace srslam {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Offsets into the file of an otherwise empty submap, from the layout in submap_io.hpp.
+constexpr size_t kHeader = 20;  // magic 8, version 4, length 8
+constexpr size_t kVersionAt = 8, kLengthAt = 12;
+constexpr size_t kLostFlagAt = kHeader + 16;        // after id, previous_id
+constexpr size_t kTimestampCountAt = kHeader + 33;  // after the five scalars
+constexpr size_t kSqrtInfoRowsAt = kTimestampCountAt + 8 + 8 + 96 + 8;  // after poses, features
+
+// Doubles whose bits a careless reader would change: NaNs with payloads (both signs,
+// signalling and quiet), ±0, ±inf, subnormals, and arbitrary bit patterns.
+double awkward_double(std::mt19937_64& rng) {
+  uint64_t bits = rng();
+  switch (rng() % 6) {
+    case 0: bits = 0x7FF0000000000000ull | (bits & 0x800FFFFFFFFFFFFFull) | 1; break;  // NaN
+    case 1: bits = (bits & 1) ? 0x8000000000000000ull : 0x7FF0000000000000ull; break;  // −0, inf
+    case 2: bits &= 0x800FFFFFFFFFFFFFull; break;                                     // subnormal
+    case 3: return std::uniform_real_distribution<double>(-10, 10)(rng);
+    default: break;                                                                   // any bits
+  }
+  double v;
+  std::memcpy(&v, &bits, sizeof v);
+  return v;
+}
+
+template <typename Derived>
+void fill(Eigen::DenseBase<Derived>& m, std::mt19937_64& rng) {
+  for (Eigen::Index i = 0; i < m.size(); ++i) m.derived().data()[i] = awkward_double(rng);
+}
+
+SE3 random_pose(std::mt19937_64& rng) {
+  Eigen::Matrix3d R;
+  Eigen::Vector3d t;
+  fill(R, rng);
+  fill(t, rng);
+  return SE3(SO3(R), t);
+}
+
+Submap random_submap(uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  const auto small = [&](int max) { return static_cast<int>(rng() % (max + 1)); };
+  const auto any_long = [&] { return static_cast<long>(rng()); };
+  Submap s;
+  s.id = any_long();
+  s.previous_id = any_long();
+  s.closed_by_lost_track = rng() & 1;
+  s.first_frame = any_long();
+  s.last_frame = any_long();
+  const int frames = small(30);
+  for (int i = 0; i < frames; ++i) {
+    s.frame_timestamps_s.push_back(awkward_double(rng));
+    s.frame_poses_base.push_back(random_pose(rng));
+  }
+  s.end_pose_base = random_pose(rng);
+  s.features.resize(small(40));
+  for (SubmapFeature& f : s.features) {
+    f.id = any_long();
+    fill(f.position_base, rng);
+    f.inherited = rng() & 1;
+  }
+  s.sqrt_information.resize(small(20), small(20));  // a zero dimension now and then
+  fill(s.sqrt_information, rng);
+  s.null_directions_dropped = any_long();
+  s.handoff.mean.resize(small(25));
+  fill(s.handoff.mean, rng);
+  s.handoff.sqrt_covariance.resize(small(25), small(25));
+  fill(s.handoff.sqrt_covariance, rng);
+  fill(s.handoff.rotation_reference, rng);
+  for (int i = small(10); i > 0; --i) {
+    s.handoff.entry_ids.push_back(any_long());
+    s.handoff.entry_kinds.push_back(static_cast<uint8_t>(rng()));
+  }
+  std::mt19937_64 run(rng());
+  std::ostringstream state;
+  state << run;
+  s.handoff.rng_state = state.str() + std::string(1, '\0') + "\xff";  // any bytes survive
+  s.appearance.descriptor_bytes = static_cast<int>(rng());
+  for (int i = small(10); i > 0; --i) {
+    s.appearance.feature_ids.push_back(any_long());
+    for (int b = 0; b < 32; ++b) s.appearance.descriptors.push_back(static_cast<uint8_t>(rng()));
+  }
+  return s;
+}
+
+// Bitwise, so NaN == NaN and −0 != +0: a round trip must give back the very same bits.
+bool same_bits(const double* a, const double* b, Eigen::Index n) {
+  return n == 0 || std::memcmp(a, b, sizeof(double) * static_cast<size_t>(n)) == 0;
+}
+template <typename A, typename B>
+::testing::AssertionResult same_matrix(const A& a, const B& b) {
+  if (a.rows() != b.rows() || a.cols() != b.cols())
+    return ::testing::AssertionFailure() << a.rows() << "x" << a.cols() << " vs " << b.rows()
+                                         << "x" << b.cols();
+  if (!same_bits(a.data(), b.data(), a.size())) return ::testing::AssertionFailure() << "bits";
+  return ::testing::AssertionSuccess();
+}
+bool same_pose(const SE3& a, const SE3& b) {
+  return same_matrix(a.rotation().matrix(), b.rotation().matrix()) &&
+         same_matrix(a.translation(), b.translation());
+}
+
+void expect_identical(const Submap& a, const Submap& b) {
+  EXPECT_EQ(a.id, b.id);
+  EXPECT_EQ(a.previous_id, b.previous_id);
+  EXPECT_EQ(a.closed_by_lost_track, b.closed_by_lost_track);
+  EXPECT_EQ(a.first_frame, b.first_frame);
+  EXPECT_EQ(a.last_frame, b.last_frame);
+  ASSERT_EQ(a.frame_timestamps_s.size(), b.frame_timestamps_s.size());
+  EXPECT_TRUE(same_bits(a.frame_timestamps_s.data(), b.frame_timestamps_s.data(),
+                        static_cast<Eigen::Index>(a.frame_timestamps_s.size())));
+  ASSERT_EQ(a.frame_poses_base.size(), b.frame_poses_base.size());
+  for (size_t i = 0; i < a.frame_poses_base.size(); ++i)
+    EXPECT_TRUE(same_pose(a.frame_poses_base[i], b.frame_poses_base[i])) << "pose " << i;
+  EXPECT_TRUE(same_pose(a.end_pose_base, b.end_pose_base));
+  ASSERT_EQ(a.features.size(), b.features.size());
+  for (size_t i = 0; i < a.features.size(); ++i) {
+    EXPECT_EQ(a.features[i].id, b.features[i].id);
+    EXPECT_TRUE(same_matrix(a.features[i].position_base, b.features[i].position_base));
+    EXPECT_EQ(a.features[i].inherited, b.features[i].inherited);
+  }
+  EXPECT_TRUE(same_matrix(a.sqrt_information, b.sqrt_information));
+  EXPECT_EQ(a.null_directions_dropped, b.null_directions_dropped);
+  EXPECT_TRUE(same_matrix(a.handoff.mean, b.handoff.mean));
+  EXPECT_TRUE(same_matrix(a.handoff.sqrt_covariance, b.handoff.sqrt_covariance));
+  EXPECT_TRUE(same_matrix(a.handoff.rotation_reference, b.handoff.rotation_reference));
+  EXPECT_EQ(a.handoff.entry_ids, b.handoff.entry_ids);
+  EXPECT_EQ(a.handoff.entry_kinds, b.handoff.entry_kinds);
+  EXPECT_EQ(a.handoff.rng_state, b.handoff.rng_state);
+  EXPECT_EQ(a.appearance.feature_ids, b.appearance.feature_ids);
+  EXPECT_EQ(a.appearance.descriptors, b.appearance.descriptors);
+  EXPECT_EQ(a.appearance.descriptor_bytes, b.appearance.descriptor_bytes);
+}
+
+void put_u64(std::string& bytes, size_t at, uint64_t v) {
+  for (int i = 0; i < 8; ++i) bytes[at + i] = static_cast<char>(static_cast<uint8_t>(v >> (8 * i)));
+}
+// After a test edits the payload on purpose: fix the length and checksum so that only the
+// payload parser stands between the edit and the caller.
+std::string reseal(std::string bytes_without_crc) {
+  const size_t payload = bytes_without_crc.size() - kHeader;
+  put_u64(bytes_without_crc, kLengthAt, payload);
+  const uint32_t crc = crc32_ieee(bytes_without_crc.data() + kHeader, payload);
+  for (int i = 0; i < 4; ++i) bytes_without_crc.push_back(static_cast<char>(crc >> (8 * i)));
+  return bytes_without_crc;
+}
+std::string unsealed_empty() {
+  const std::string bytes = serialize_submap(Submap{});
+  return bytes.substr(0, bytes.size() - 4);
+}
+
+class SubmapIo : public TempDirTest {
+ protected:
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  // The message must be one line that starts with the file's name.
+  ::testing::AssertionResult names_file(const std::string& message, const std::string& file) {
+    if (message.rfind(file + ": ", 0) != 0 || message.find('\n') != std::string::npos)
+      return ::testing::AssertionFailure() << "message: " << message;
+    return ::testing::AssertionSuccess();
+  }
+};
+
+TEST(Crc32, MatchesTheStandardCheckValue) {
+  EXPECT_EQ(crc32_ieee("123456789", 9), 0xCBF43926u);
+  EXPECT_EQ(crc32_ieee("", 0), 0u);
+}
+
+TEST(SubmapSerialization, RandomSubmapsRoundTripBitExactly) {
+  for (uint64_t seed = 1; seed <= 50; ++seed) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    const Submap original = random_submap(seed);
+    const std::string bytes = serialize_submap(original);
+    const Submap back = deserialize_submap(bytes, "memory");
+    expect_identical(original, back);
+    EXPECT_EQ(serialize_submap(back), bytes);
+  }
+}
+
+TEST(SubmapSerialization, EmptySubmapRoundTrips) {
+  const Submap empty;
+  const std::string bytes = serialize_submap(empty);
+  expect_identical(empty, deserialize_submap(bytes, "memory"));
+}
+
+TEST(SubmapSerialization, EmptyMatricesKeepTheirShape) {
+  Submap s;
+  s.sqrt_information.resize(0, 7);
+  s.handoff.sqrt_covariance.resize(5, 0);
+  const Submap back = deserialize_submap(serialize_submap(s), "memory");
+  EXPECT_EQ(back.sqrt_information.rows(), 0);
+  EXPECT_EQ(back.sqrt_information.cols(), 7);
+  EXPECT_EQ(back.handoff.sqrt_covariance.rows(), 5);
+  EXPECT_EQ(back.handoff.sqrt_covariance.cols(), 0);
+}
+
+TEST_F(SubmapIo, RoundTripsBitExactlyThroughTheDisk) {
+  for (uint64_t seed = 100; seed < 110; ++seed) {
+    const Submap original = random_submap(seed);
+    const std::string file = path(submap_file_name(static_cast<long>(seed)));
+    write_submap(file, original);
+    expect_identical(original, read_submap(file));
+  }
+  write_submap(path("empty.bin"), Submap{});
+  expect_identical(Submap{}, read_submap(path("empty.bin")));
+}
+
+std::string file_bytes(const std::string& file) {
+  std::ifstream in(file, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+// Every position is damaged in memory and parsed under the file's name; the whole header,
+// the checksum and a spread of payload positions also go through an actual file, since
+// rewriting the file thousands of times costs seconds on a journalled disk.
+bool also_on_disk(size_t at, size_t size) {
+  return at < kHeader + 16 || at + 8 >= size || at % 61 == 0;
+}
+
+TEST_F(SubmapIo, EveryFlippedByteIsReported) {
+  const std::string file = path("submap_000007.bin");
+  write_submap(file, random_submap(7));
+  const std::string good = file_bytes(file);
+  ASSERT_GT(good.size(), kHeader + 4);
+  for (size_t at = 0; at < good.size(); ++at) {
+    for (const int mask : {0x01, 0x80, 0xFF}) {
+      std::string bad = good;
+      bad[at] = static_cast<char>(bad[at] ^ mask);
+      const std::string message = input_error_of([&] { deserialize_submap(bad, file); });
+      ASSERT_TRUE(names_file(message, file)) << "byte " << at << " mask " << mask;
+      if (also_on_disk(at, good.size())) {
+        write_text("submap_000007.bin", bad);
+        EXPECT_EQ(input_error_of([&] { read_submap(file); }), message);
+      }
+      const char* expected = at < kVersionAt  ? "wrong magic"
+                             : at < kLengthAt ? "unsupported format version"
+                             : at < kHeader   ? ""  // too long or too short a payload
+                                              : "checksum mismatch (file is corrupt)";
+      EXPECT_NE(message.find(expected), std::string::npos) << "byte " << at << ": " << message;
+      if (at >= kLengthAt && at < kHeader) {
+        EXPECT_TRUE(message.find("truncated") != std::string::npos ||
+                    message.find("length mismatch") != std::string::npos)
+            << message;
+      }
+    }
+  }
+}
+
+TEST_F(SubmapIo, EveryTruncationIsReported) {
+  const std::string file = path("cut.bin");
+  write_submap(file, random_submap(8));
+  const std::string good = file_bytes(file);
+  for (size_t length = 0; length < good.size(); ++length) {
+    const std::string cut = good.substr(0, length);
+    const std::string message = input_error_of([&] { deserialize_submap(cut, file); });
+    ASSERT_TRUE(names_file(message, file)) << "length " << length;
+    EXPECT_NE(message.find("truncated"), std::string::npos) << message;
+    if (also_on_disk(length, good.size())) {
+      write_text("cut.bin", cut);
+      EXPECT_EQ(input_error_of([&] { read_submap(file); }), message);
+    }
+  }
+}
+
+TEST_F(SubmapIo, TrailingBytesAreALengthMismatch) {
+  const std::string file = write_text("long.bin", serialize_submap(random_submap(9)) + "x");
+  const std::string message = input_error_of([&] { read_submap(file); });
+  EXPECT_TRUE(names_file(message, file));
+  EXPECT_NE(message.find("length mismatch"), std::string::npos) << message;
+}
+
+TEST_F(SubmapIo, WrongVersionIsNamed) {
+  std::string bytes = serialize_submap(random_submap(10));
+  for (const uint32_t version : {0u, 2u, 4294967295u}) {
+    for (int i = 0; i < 4; ++i) bytes[kVersionAt + i] = static_cast<char>(version >> (8 * i));
+    const std::string file = write_text("future.bin", bytes);
+    const std::string message = input_error_of([&] { read_submap(file); });
+    EXPECT_TRUE(names_file(message, file));
+    EXPECT_NE(message.find("unsupported format version " + std::to_string(version)),
+              std::string::npos)
+        << message;
+  }
+}
+
+TEST_F(SubmapIo, ForeignFileIsNotASubmap) {
+  const std::string file = write_text("foreign.bin", "# timestamp tx ty tz qx qy qz qw\n");
+  EXPECT_TRUE(names_file(input_error_of([&] { read_submap(file); }), file));
+  EXPECT_NE(input_error_of([&] { read_submap(file); }).find("wrong magic"), std::string::npos);
+}
+
+// Sealed files with absurd content: the checksum matches, so only the parser's own checks
+// stand between a huge count and a huge allocation.
+TEST(SubmapSerialization, AbsurdSizesAreRefusedBeforeAllocating) {
+  std::string bytes = unsealed_empty();
+  put_u64(bytes, kTimestampCountAt, uint64_t{1} << 61);
+  std::string message = input_error_of([&] { deserialize_submap(reseal(bytes), "big.bin"); });
+  EXPECT_NE(message.find("big.bin: corrupt payload: frame_timestamps_s: count"), std::string::npos)
+      << message;
+
+  // Dimensions whose product overflows 64 bits to something small must not slip through.
+  for (const auto& [rows, cols] :
+       {std::pair<uint64_t, uint64_t>{uint64_t{1} << 32, uint64_t{1} << 32},
+        {uint64_t{1} << 40, 0},
+        {1, uint64_t{1} << 62}}) {
+    bytes = unsealed_empty();
+    put_u64(bytes, kSqrtInfoRowsAt, rows);
+    put_u64(bytes, kSqrtInfoRowsAt + 8, cols);
+    message = input_error_of([&] { deserialize_submap(reseal(bytes), "big.bin"); });
+    EXPECT_NE(message.find("big.bin: corrupt payload: sqrt_information"), std::string::npos)
+        << rows << "x" << cols << ": " << message;
+  }
+}
+
+TEST(SubmapSerialization, MalformedSealedPayloadsAreReported) {
+  std::string bytes = unsealed_empty();
+  bytes[kLostFlagAt] = 2;
+  EXPECT_NE(input_error_of([&] { deserialize_submap(reseal(bytes), "f"); }).find("neither 0 nor 1"),
+            std::string::npos);
+
+  bytes = unsealed_empty() + "extra";
+  EXPECT_NE(
+      input_error_of([&] { deserialize_submap(reseal(bytes), "f"); }).find("unexpected bytes"),
+      std::string::npos);
+
+  bytes = unsealed_empty();
+  bytes.resize(bytes.size() - 3);  // the last field cut short, yet length and checksum agree
+  const std::string message = input_error_of([&] { deserialize_submap(reseal(bytes), "f"); });
+  EXPECT_EQ(message.rfind("f: corrupt payload: appearance.descriptor_bytes", 0), 0u) << message;
+}
+
+TEST_F(SubmapIo, MissingOrUnreadableFilesAreReported) {
+  const std::string missing = path("submap_000001.bin");
+  std::string message = input_error_of([&] { read_submap(missing); });
+  EXPECT_TRUE(names_file(message, missing));
+  EXPECT_NE(message.find("No such file"), std::string::npos) << message;
+  message = input_error_of([&] { read_submap(dir_.string()); });
+  EXPECT_TRUE(names_file(message, dir_.string()));
+}
+
+TEST_F(SubmapIo, WriteReplacesTheFileAtomically) {
+  const std::string file = path(submap_file_name(3));
+  write_submap(file, random_submap(1));
+  const Submap second = random_submap(2);
+  write_submap(file, second);
+  expect_identical(second, read_submap(file));
+  std::vector<std::string> names;
+  for (const auto& entry : fs::directory_iterator(dir_)) names.push_back(entry.path().filename());
+  EXPECT_EQ(names, std::vector<std::string>{"submap_000003.bin"});  // no temporary left behind
+
+  const std::string nowhere = path("no_such_folder/submap_000000.bin");
+  EXPECT_TRUE(names_file(input_error_of([&] { write_submap(nowhere, second); }), nowhere));
+}
+
+TEST(SubmapFileName, IsZeroPaddedToSixDigits) {
+  EXPECT_EQ(submap_file_name(0), "submap_000000.bin");
+  EXPECT_EQ(submap_file_name(42), "submap_000042.bin");
+  EXPECT_EQ(submap_file_name(999999), "submap_999999.bin");
+  EXPECT_EQ(submap_file_name(1234567), "submap_1234567.bin");
+  EXPECT_THROW(submap_file_name(-1), std::invalid_argument);
+}
+
+TEST_F(SubmapIo, ListingSortsByIdAndIgnoresOtherFiles) {
+  for (const long id : {10L, 2L, 1000000L, 0L, 999999L})
+    write_submap(path(submap_file_name(id)), Submap{});
+  for (const char* other : {"submap_000003.bin.tmp.123", "notes.txt", "submap_12.bin",
+                            "submap_0000001.bin", "submap_00000x.bin"})
+    write_text(other, "");
+  fs::create_directory(dir_ / "submap_000005.bin");
+  std::vector<std::string> expected;
+  for (const long id : {0L, 2L, 10L, 999999L, 1000000L})
+    expected.push_back(path(submap_file_name(id)));
+  EXPECT_EQ(list_submap_files(dir_.string()), expected);
+
+  const std::string missing = path("absent");
+  EXPECT_TRUE(names_file(input_error_of([&] { list_submap_files(missing); }), missing));
+}
+
+}  // namespace
+}  // namespace srslam
