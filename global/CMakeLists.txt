@@ -1,4 +1,7 @@
 add_library(srslam_global
   solver_options.cpp
+  sim3_ceres.cpp
+  sim3_pose_graph.cpp
+  sim3_ransac.cpp
 )
 target_link_libraries(srslam_global PUBLIC srslam_common Ceres::ceres)

@@ -15,22 +15,11 @@
 #include "common/se3.hpp"
 #include "common/sim3.hpp"
 #include "common/so3.hpp"
+#include "tests/numeric_support.hpp"
 
 namespace srslam {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
-// A plain loop, not an Eigen reduction: with -march=native GCC 12 reports a false
-// -Wmaybe-uninitialized inside the AVX-512 reduction kernels (GCC bug 105593).
-template <typename A, typename B>
-double max_abs_diff(const A& a, const B& b) {
-  const auto d = (a - b).eval();
-  double m = 0.0;
-  for (Eigen::Index j = 0; j < d.cols(); ++j)
-    for (Eigen::Index i = 0; i < d.rows(); ++i) m = std::max(m, std::abs(d(i, j)));
-  return m;
-}
 
 // Frobenius norm of a 4×4, by the same plain loop for the same reason.
 double size4(const Eigen::Matrix4d& M) {
