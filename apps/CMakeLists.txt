@@ -3,6 +3,8 @@ add_library(srslam_apps
   commands/simulate_command.cpp
   commands/eval_command.cpp
   commands/bench_command.cpp
+  commands/nees_command.cpp
+  experiments/nees_experiment.cpp
   experiments/filter_experiment.cpp
   experiments/bench_world.cpp
   plots/gnuplot.cpp

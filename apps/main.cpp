@@ -56,6 +56,7 @@ int main(int argc, char** argv) {
   srslam::add_simulate_command(app);
   srslam::add_eval_command(app);
   srslam::add_bench_command(app);
+  srslam::add_nees_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

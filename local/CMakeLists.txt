@@ -15,5 +15,6 @@ add_library(srslam_local
   feature_initialisation.cpp
   feature_deletion.cpp
   feature_conversion.cpp
+  map_management.cpp
 )
 target_link_libraries(srslam_local PUBLIC srslam_common OpenMP::OpenMP_CXX)

@@ -53,7 +53,7 @@ PredictedMeasurements EkfFilter::predict_measurements(const std::vector<Measurem
       row.entry_size = entry_dim(kind);
       for (Eigen::Index k = 0; k < row.entry_size; ++k) entry[k] = state_.x(e.offset + k);
     }
-    if (!predict_pixel(camera_, state_.R_E, pose, kind, entry, &row.h, &row.J_pose, &row.J_entry)) {
+    if (!predict_pixel(*camera_, state_.R_E, pose, kind, entry, &row.h, &row.J_pose, &row.J_entry)) {
       predictable_[t] = false;
       continue;
     }
@@ -136,7 +136,7 @@ StepResult EkfFilter::update(const std::vector<size_t>& chosen, const Eigen::Vec
 FeatureStatus EkfFilter::add_inverse_depth_features(const std::vector<NewFeature>& features, bool) {
   rows_.clear();
   predictable_.clear();
-  return add_inverse_depth_features_ekf(camera_, inverse_depth_init_options(options_), features, &state_, &P_);
+  return add_inverse_depth_features_ekf(*camera_, inverse_depth_init_options(options_), features, &state_, &P_);
 }
 
 FeatureStatus EkfFilter::delete_features(const std::vector<long>& ids) {

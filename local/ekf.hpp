@@ -1,4 +1,5 @@
 #pragma once
+#include <memory>
 // The EKF of the comparison, made efficient so the speed ratio is honest: predict touches
 // only the camera rows and columns (O(N·c²)), the measurement Jacobian is used in its sparse
 // form (camera plus one feature per 2-row block), and the covariance update is one
@@ -11,6 +12,11 @@ class EkfFilter final : public Filter {
  public:
   EkfFilter(const PinholeRadTanCamera& camera, const FilterOptions& options) : Filter("ekf", camera, options) {}
   Eigen::MatrixXd covariance() const override;
+  Eigen::MatrixXd marginal_covariance(Eigen::Index offset, Eigen::Index dim) const override {
+    return Eigen::MatrixXd(P_.block(offset, offset, dim, dim).selfadjointView<Eigen::Lower>());
+  }
+  std::unique_ptr<Filter> clone() const override { return std::make_unique<EkfFilter>(*this); }
+  void restore(const Filter& snapshot) override { *this = dynamic_cast<const EkfFilter&>(snapshot); }
   void initialise(const FilterState& state, const Eigen::MatrixXd& covariance) override;
   StepResult predict(double dt_s, StepForm form) override;
   PredictedMeasurements predict_measurements(const std::vector<MeasurementTarget>& targets) override;

@@ -55,13 +55,16 @@ struct StepResult {
 class Filter {
  public:
   Filter(std::string name, const PinholeRadTanCamera& camera, const FilterOptions& options)
-      : name_(std::move(name)), camera_(camera), options_(options) {}
+      : name_(std::move(name)), camera_(&camera), options_(options) {}
   virtual ~Filter() = default;
 
   const std::string& name() const { return name_; }
   const FilterState& state() const { return state_; }
   const Eigen::VectorXd& mean() const { return state_.x; }
   virtual Eigen::MatrixXd covariance() const = 0;
+  // The dim×dim block of P at (offset, offset), without forming P (the SRUKF reads only the
+  // columns of S it needs: O(offset·dim²)).
+  virtual Eigen::MatrixXd marginal_covariance(Eigen::Index offset, Eigen::Index dim) const = 0;
   long recoveries() const { return recoveries_; }
 
   virtual void initialise(const FilterState& state, const Eigen::MatrixXd& covariance) = 0;
@@ -79,6 +82,11 @@ class Filter {
   // Inverse depth → XYZ for one entry (ALGORITHM.md §6); it keeps its id and place.
   virtual FeatureStatus convert_to_xyz(long id, bool central) = 0;
 
+  // Snapshots, so that a lockstep step can be undone in every filter when one of them needs
+  // the recovery form (ALGORITHM.md §7). restore() takes a clone of the same filter type.
+  virtual std::unique_ptr<Filter> clone() const = 0;
+  virtual void restore(const Filter& snapshot) = 0;
+
  protected:
   Eigen::Vector3d camera_position() const { return state_.x.segment<3>(state_.layout.camera_offset() + kCamPos); }
   StepResult count(StepResult r) {
@@ -87,7 +95,7 @@ class Filter {
   }
 
   std::string name_;
-  const PinholeRadTanCamera& camera_;
+  const PinholeRadTanCamera* camera_;  // a pointer, so that filters can be copied (snapshots)
   FilterOptions options_;
   FilterState state_;
   long recoveries_ = 0;

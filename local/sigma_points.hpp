@@ -13,7 +13,9 @@ enum class SigmaSchemeKind {
 };
 
 struct SigmaScheme {
-  SigmaSchemeKind kind = SigmaSchemeKind::paper;
+  // The default was chosen from `srslam nees` (README, "Consistency"): the central form had no
+  // failure, recovery or refused operation in 50 × 500 runs of both scenarios.
+  SigmaSchemeKind kind = SigmaSchemeKind::central;
   double alpha = 1.0, beta = 0.0, kappa = 0.0;  // scaled only
 };
 

@@ -1,4 +1,5 @@
 #pragma once
+#include <memory>
 // The structured square-root UKF (Holmes, Klein, Murray 2008; ALGORITHM.md §3–4):
 //   predict in O(N·c²): pairing the ± deviations leaves S_mm untouched and only a QR of the
 //   camera columns remains;
@@ -11,6 +12,8 @@ class SrukfFilter final : public SrukfDenseFilter {
  public:
   SrukfFilter(const PinholeRadTanCamera& camera, const FilterOptions& options)
       : SrukfDenseFilter(camera, options, "srukf") {}
+  std::unique_ptr<Filter> clone() const override { return std::make_unique<SrukfFilter>(*this); }
+  void restore(const Filter& snapshot) override { *this = dynamic_cast<const SrukfFilter&>(snapshot); }
 
  protected:
   bool predict_covariance(const PropagatedCameras& cams, const SigmaWeights& w, std::string* why) override;

@@ -82,7 +82,7 @@ FeatureStatus SrukfDenseFilter::add_inverse_depth_features(const std::vector<New
   InverseDepthInitOptions o = inverse_depth_init_options(options_);
   o.central_form = central;
   forget_predicted_measurements();
-  return add_inverse_depth_features_srukf(camera_, o, features, &state_, &S_);
+  return add_inverse_depth_features_srukf(*camera_, o, features, &state_, &S_);
 }
 
 FeatureStatus SrukfDenseFilter::delete_features(const std::vector<long>& ids) {

@@ -1,4 +1,5 @@
 #pragma once
+#include <memory>
 // The general square-root UKF of van der Merwe and Wan: a dense QR of all the weighted
 // deviations, O(N³) per predict. It is the oracle the structured filter is checked against.
 #include "local/unscented_filter.hpp"
@@ -11,6 +12,12 @@ class SrukfDenseFilter : public UnscentedFilter {
                    std::string name = "srukf_dense")
       : UnscentedFilter(std::move(name), camera, options) {}
   Eigen::MatrixXd covariance() const override { return S_.transpose() * S_; }
+  Eigen::MatrixXd marginal_covariance(Eigen::Index offset, Eigen::Index dim) const override {
+    const auto cols = S_.block(0, offset, offset + dim, dim);
+    return cols.transpose() * cols;
+  }
+  std::unique_ptr<Filter> clone() const override { return std::make_unique<SrukfDenseFilter>(*this); }
+  void restore(const Filter& snapshot) override { *this = dynamic_cast<const SrukfDenseFilter&>(snapshot); }
   void initialise(const FilterState& state, const Eigen::MatrixXd& covariance) override;
   const Eigen::MatrixXd& factor() const { return S_; }
   FeatureStatus add_inverse_depth_features(const std::vector<NewFeature>& features, bool central) override;

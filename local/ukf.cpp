@@ -70,7 +70,7 @@ FeatureStatus UkfFilter::add_inverse_depth_features(const std::vector<NewFeature
   InverseDepthInitOptions o = inverse_depth_init_options(options_);
   o.central_form = central;
   forget_predicted_measurements();
-  return add_inverse_depth_features_ukf(camera_, o, features, &state_, &P_, &S_);
+  return add_inverse_depth_features_ukf(*camera_, o, features, &state_, &P_, &S_);
 }
 
 FeatureStatus UkfFilter::delete_features(const std::vector<long>& ids) {

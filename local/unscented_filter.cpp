@@ -46,7 +46,7 @@ StepResult UnscentedFilter::predict(double dt, StepForm form) {
 PredictedMeasurements UnscentedFilter::predict_measurements(const std::vector<MeasurementTarget>& targets) {
   targets_ = targets;
   const SigmaWeights w = sigma_weights(options_.sigma_scheme, static_cast<long>(state_.x.size()));
-  projections_ = project_sigma_points(camera_, state_, sigma_factor(), w.gamma, targets);
+  projections_ = project_sigma_points(*camera_, state_, sigma_factor(), w.gamma, targets);
   PredictedMeasurements out;
   out.targets = targets;
   out.predictable = projections_.predictable;

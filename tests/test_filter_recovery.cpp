@@ -251,5 +251,33 @@ TEST(Determinism, ResultsDoNotDependOnTheThreadCount) {
   }
 }
 
+// A snapshot restores a filter bit for bit, whatever happened since: the lockstep runner
+// relies on it to redo a step in every filter when only a follower needed the recovery.
+TEST(Snapshots, RestoreUndoesStepsExactly) {
+  std::mt19937_64 rng(11);
+  const Scene sc = make_scene(rng, 8, 2.0, 6.0, 0.02);
+  const PinholeRadTanCamera camera(synthetic_camera(false));
+  const Eigen::VectorXd s = column_scales(sc.state.layout.map_dim(), 0.05, 1e-3, 1e-3, 0.05, 0.05);
+  const Eigen::MatrixXd S = random_upper_factor(rng, s, 0.3);
+  for (const std::string& name : filter_names()) {
+    SCOPED_TRACE(name);
+    std::unique_ptr<Filter> f = make_filter(name, camera, {});
+    f->initialise(sc.state, S.transpose() * S);
+    const std::unique_ptr<Filter> snap = f->clone();
+    const Eigen::VectorXd x0 = f->mean();
+    const Eigen::MatrixXd P0 = f->covariance();
+    ASSERT_TRUE(f->predict(1.0 / 30).ok);
+    f->predict_measurements(targets_of(all_of(8)));
+    ASSERT_TRUE(f->update(all_of(8), measure(camera, sc, all_of(8), 0.5, rng)).ok);
+    ASSERT_TRUE(f->delete_features({3}).ok);
+    ASSERT_FALSE(bit_identical(f->mean(), x0));
+    f->restore(*snap);
+    EXPECT_TRUE(bit_identical(f->mean(), x0));
+    EXPECT_TRUE(bit_identical(f->covariance(), P0));
+    EXPECT_EQ(f->state().layout.entries.size(), 8u);
+    EXPECT_EQ(f->recoveries(), snap->recoveries());
+  }
+}
+
 }  // namespace
 }  // namespace srslam

@@ -69,7 +69,9 @@ double nominal_flops(const std::string& f, double N, double M) {
   return 288 * N + 2 * N * N * M + N * N;
 }
 
-std::vector<std::string> split_list(const std::string& s) {
+}  // namespace
+
+std::vector<std::string> split_comma_list(const std::string& s) {
   std::vector<std::string> out;
   size_t start = 0;
   while (start <= s.size()) {
@@ -82,13 +84,11 @@ std::vector<std::string> split_list(const std::string& s) {
   return out;
 }
 
-}  // namespace
-
 int run_bench(const BenchCommandOptions& o) {
   if (o.sizes.empty()) throw InputError("--sizes: give at least one state size");
   if (o.observed < 1) throw InputError("--observed: must be at least 1");
   if (o.frames < 3) throw InputError("--frames: must be at least 3");
-  std::vector<std::string> filters = split_list(o.filters);
+  std::vector<std::string> filters = split_comma_list(o.filters);
   for (const std::string& f : filters) make_filter(f, PinholeRadTanCamera(synthetic_camera(false)), {});
   // The structured SRUKF is the reference of the lockstep: it takes every decision.
   filters.erase(std::remove(filters.begin(), filters.end(), "srukf"), filters.end());

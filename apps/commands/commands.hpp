@@ -38,7 +38,7 @@ struct BenchCommandOptions {
   long observed = 12;
   long frames = 20;
   std::string filters = "ekf,ukf,srukf_dense,srukf";
-  std::string sigma_scheme = "paper";
+  std::string sigma_scheme = "central";
   bool sequential_update = false;
   uint64_t seed = 1;
   std::string json_path;
@@ -46,5 +46,22 @@ struct BenchCommandOptions {
 };
 int run_bench(const BenchCommandOptions& options);
 void add_bench_command(CLI::App& app);
+
+struct NeesCommandOptions {
+  std::string scenario = "tumble";
+  int runs = 50;
+  long frames = 500;
+  std::string filters = "ekf,ukf,srukf";
+  std::string sigma_scheme = "central";
+  uint64_t seed = 1;
+  int threads = 1;
+  std::string json_path;
+  std::string plot_path;
+};
+int run_nees(const NeesCommandOptions& options);
+void add_nees_command(CLI::App& app);
+
+// "a,b,,c" → {"a", "b", "c"}.
+std::vector<std::string> split_comma_list(const std::string& list);
 
 }  // namespace srslam

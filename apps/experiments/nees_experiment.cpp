@@ -1,0 +1,370 @@
+#include "apps/experiments/nees_experiment.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <memory>
+#include <random>
+#include <set>
+
+#include "apps/experiments/filter_experiment.hpp"
+#include "common/chi_squared.hpp"
+#include "common/error.hpp"
+#include "common/so3.hpp"
+#include "datasets/synthetic_world.hpp"
+
+namespace srslam {
+
+namespace {
+
+// Lower rank = preferred reference of the lockstep: the structured SRUKF takes the decisions
+// while it is alive, then the next filter that is.
+int reference_rank(const std::string& name) {
+  if (name == "srukf") return 0;
+  if (name == "srukf_dense") return 1;
+  if (name == "ukf") return 2;
+  return 3;
+}
+
+// The camera starts at the truth of frame 0 plus a draw from the prior it is given, so the
+// first NEES is itself a χ² sample and not an optimistic zero; the map starts empty.
+void build_start(const Dataset& data, const NeesOptions& o, std::mt19937_64* rng, FilterState* x0,
+                 Eigen::MatrixXd* P0) {
+  std::normal_distribution<double> unit(0.0, 1.0);
+  const auto draw = [&](double s) { return Eigen::Vector3d(s * unit(*rng), s * unit(*rng), s * unit(*rng)); };
+  const StampedPose& g0 = data.groundtruth[0];
+  const StampedPose& g1 = data.groundtruth[1];
+  const double dt = g1.timestamp_s - g0.timestamp_s;
+  const Eigen::Matrix3d R0 = g0.orientation.toRotationMatrix(), R1 = g1.orientation.toRotationMatrix();
+  x0->layout.entries.clear();
+  x0->x.setZero(kCameraDim);
+  x0->x.segment<3>(kCamPos) = g0.position + draw(o.camera_sigma_pos_m);
+  x0->R_E = R0 * SO3::exp(draw(o.camera_sigma_rot_rad)).matrix();
+  // The velocities the truth had over the first step, as the constant-velocity model sees them.
+  x0->x.segment<3>(kCamVel) = R0.transpose() * (g1.position - g0.position) / dt + draw(o.camera_sigma_vel_mps);
+  x0->x.segment<3>(kCamAngVel) = SO3(R0.transpose() * R1).log() / dt + draw(o.camera_sigma_angvel_radps);
+  P0->setZero(kCameraDim, kCameraDim);
+  const double sig[4] = {o.camera_sigma_pos_m, o.camera_sigma_rot_rad, o.camera_sigma_vel_mps,
+                         o.camera_sigma_angvel_radps};
+  for (int b = 0; b < 4; ++b) P0->block<3, 3>(3 * b, 3 * b) = sig[b] * sig[b] * Eigen::Matrix3d::Identity();
+}
+
+struct RunTrace {
+  // [filter][frame]; NaN once the filter has failed in this run.
+  std::vector<std::vector<double>> nees;
+  std::vector<long> recoveries;
+  std::vector<bool> failed;
+  std::vector<std::string> failure_what;  // why, and at which frame
+  std::vector<double> ukf_srukf_diff;  // per frame, NaN where not both alive
+  long realigned = 0;
+  long refused = 0;  // feature operations some filter refused, undone in all
+  long max_state_dim = 0;
+  double visible_sum = 0;
+};
+
+RunTrace run_one(const NeesOptions& o, int run) {
+  SyntheticOptions so;
+  so.frames = o.frames;
+  so.seed = o.seed * 1000003ULL + static_cast<uint64_t>(run);
+  so.pixel_sigma_px = o.pixel_sigma_px;
+  const Dataset data = simulate_scenario(o.scenario, so);
+  const PinholeRadTanCamera camera(data.calibration);
+  FilterOptions fo;
+  fo.motion.sigma_acc_mps2 = o.model_sigma_acc_mps2;
+  fo.motion.sigma_alpha_radps2 = o.model_sigma_alpha_radps2;
+  fo.sigma_pixel_px = o.pixel_sigma_px;
+  fo.sigma_scheme = o.sigma_scheme;
+
+  std::mt19937_64 rng(so.seed ^ 0x9e3779b97f4a7c15ULL);
+  FilterState x0;
+  Eigen::MatrixXd P0;
+  build_start(data, o, &rng, &x0, &P0);
+
+  const size_t F = o.filters.size();
+  std::vector<std::unique_ptr<Filter>> filters;
+  for (const std::string& name : o.filters) {
+    filters.push_back(make_filter(name, camera, fo));
+    filters.back()->initialise(x0, P0);
+  }
+  std::vector<size_t> order(F);
+  for (size_t f = 0; f < F; ++f) order[f] = f;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return reference_rank(o.filters[a]) < reference_rank(o.filters[b]); });
+  long ukf = -1, srukf = -1;
+  for (size_t f = 0; f < F; ++f) {
+    if (o.filters[f] == "ukf") ukf = static_cast<long>(f);
+    if (o.filters[f] == "srukf") srukf = static_cast<long>(f);
+  }
+
+  RunTrace tr;
+  tr.nees.assign(F, std::vector<double>(static_cast<size_t>(o.frames), std::nan("")));
+  tr.recoveries.assign(F, 0);
+  tr.failed.assign(F, false);
+  tr.failure_what.assign(F, "");
+  long frame = 0;
+  const auto fail = [&](size_t f, const std::string& why) {
+    if (tr.failed[f]) return;
+    tr.failed[f] = true;
+    tr.failure_what[f] = "frame " + std::to_string(frame) + ": " + why;
+  };
+  tr.ukf_srukf_diff.assign(static_cast<size_t>(o.frames), std::nan(""));
+
+  std::map<long, Eigen::Vector3d> known;
+  for (const Landmark& k : data.known_points) known[k.id] = k.position;
+  const double gate = chi_squared_quantile(o.gate_probability, 2.0);
+  MapManager manager(o.map, data.calibration.width, data.calibration.height);
+  const auto in_image = [&](const Eigen::Vector2d& p) {
+    return p.allFinite() && p.x() >= 0 && p.y() >= 0 && p.x() <= data.calibration.width - 1 &&
+           p.y() <= data.calibration.height - 1;
+  };
+
+  // The filters still going, reference first; `fail` retires one.
+  const auto alive = [&]() {
+    std::vector<size_t> a;
+    for (size_t f : order)
+      if (!tr.failed[f]) a.push_back(f);
+    return a;
+  };
+  // Filter steps: a filter that cannot do one cannot go on. Feature operations (add, convert)
+  // may be refused (say, a sigma point beyond ρ = 0): then no filter does it, and the run goes on.
+  const auto run_lockstep = [&](const std::vector<size_t>& who, const LockstepOperation& op, bool refusable) {
+    std::vector<Filter*> ptrs;
+    for (size_t f : who) ptrs.push_back(filters[f].get());
+    LockstepRunner runner(ptrs);
+    bool refused = false;
+    const std::vector<StepResult> r = refusable ? runner.apply_or_undo(op, &refused) : runner.apply(op);
+    tr.realigned += runner.realigned_steps();
+    if (refused) {
+      ++tr.refused;
+      return;
+    }
+    for (size_t k = 0; k < who.size(); ++k) {
+      if (r[k].recovered) ++tr.recoveries[who[k]];
+      if (!r[k].ok) fail(who[k], r[k].what);
+    }
+  };
+  const auto apply = [&](const std::vector<size_t>& who, const LockstepOperation& op) { run_lockstep(who, op, false); };
+  const auto offer = [&](const std::vector<size_t>& who, const LockstepOperation& op) { run_lockstep(who, op, true); };
+
+  for (frame = 0; frame < o.frames; ++frame) {
+    std::vector<size_t> who = alive();
+    if (who.empty()) break;
+    const auto [lo, hi] = data.observations_of_frame(frame);
+    std::map<long, Eigen::Vector2d> seen;
+    for (size_t i = lo; i < hi; ++i) seen[data.observations[i].landmark_id] = data.observations[i].uv;
+    Filter& ref0 = *filters[who[0]];
+    std::vector<Eigen::Vector2d> predicted(ref0.state().layout.entries.size(),
+                                           Eigen::Vector2d::Constant(std::nan("")));
+    if (frame > 0) {
+      const double dt = data.groundtruth[frame].timestamp_s - data.groundtruth[frame - 1].timestamp_s;
+      apply(who, [dt](Filter& f, StepForm form) { return f.predict(dt, form); });
+      who = alive();
+      if (who.empty()) break;
+
+      // Every state feature and every known point seen now is predicted; the reference decides
+      // which are searched (predicted in the image), found (observed) and pass the gate.
+      const MapLayout layout = filters[who[0]]->state().layout;
+      std::vector<MeasurementTarget> targets;
+      std::vector<long> target_ids;
+      for (size_t k = 0; k < layout.entries.size(); ++k) {
+        MeasurementTarget t;
+        t.entry = k;
+        targets.push_back(t);
+        target_ids.push_back(layout.entries[k].id);
+      }
+      for (const auto& [id, X] : known)
+        if (seen.count(id)) {
+          MeasurementTarget t;
+          t.kind = MeasurementTarget::Kind::known_point;
+          t.known_point = X;
+          targets.push_back(t);
+          target_ids.push_back(id);
+        }
+      // A target is used only if every filter can predict it: one decision for all, and a
+      // follower is never asked to update with a measurement its own estimate cannot project.
+      PredictedMeasurements ref;
+      for (size_t k = 0; k < who.size(); ++k) {
+        PredictedMeasurements p = filters[who[k]]->predict_measurements(targets);
+        if (k == 0) {
+          ref = std::move(p);
+        } else {
+          for (size_t t = 0; t < targets.size(); ++t) ref.predictable[t] = ref.predictable[t] && p.predictable[t];
+        }
+      }
+      FrameMatchReport report;
+      std::vector<size_t> chosen;
+      std::vector<Eigen::Vector2d> z_chosen;
+      for (size_t t = 0; t < targets.size(); ++t) {
+        if (!ref.predictable[t]) continue;
+        const Eigen::Vector2d h = ref.mean.segment<2>(2 * static_cast<Eigen::Index>(t));
+        const bool is_feature = t < layout.entries.size();
+        if (is_feature) predicted[t] = h;
+        if (!in_image(h)) continue;
+        if (is_feature) report.attempted.push_back(target_ids[t]);
+        const auto it = seen.find(target_ids[t]);
+        if (it == seen.end()) continue;
+        const Eigen::Vector2d nu = it->second - h;
+        if (!(nu.dot(ref.innovation_covariance[t].ldlt().solve(nu)) <= gate)) continue;
+        chosen.push_back(t);
+        z_chosen.push_back(it->second);
+        if (is_feature) report.matched.push_back(target_ids[t]);
+      }
+      Eigen::VectorXd z(2 * static_cast<Eigen::Index>(chosen.size()));
+      for (size_t k = 0; k < chosen.size(); ++k) z.segment<2>(2 * static_cast<Eigen::Index>(k)) = z_chosen[k];
+      if (!chosen.empty())
+        apply(who, [&](Filter& f, StepForm form) { return f.update(chosen, z, form); });
+      manager.record(frame, report);
+      tr.visible_sum += static_cast<double>(report.matched.size());
+      who = alive();
+      if (who.empty()) break;
+    }
+
+    // NEES of the camera pose now, then the map decisions for the next frame.
+    for (size_t f : who) {
+      const double e = camera_pose_nees(*filters[f], data.groundtruth[static_cast<size_t>(frame)]);
+      if (std::isfinite(e) && e >= 0) {
+        tr.nees[f][static_cast<size_t>(frame)] = e;
+      } else {
+        fail(f, "camera-pose NEES is " + std::to_string(e) + " (covariance no longer positive definite)");
+      }
+    }
+    if (ukf >= 0 && srukf >= 0 && !tr.failed[static_cast<size_t>(ukf)] && !tr.failed[static_cast<size_t>(srukf)]) {
+      const double a = tr.nees[static_cast<size_t>(ukf)][static_cast<size_t>(frame)];
+      const double b = tr.nees[static_cast<size_t>(srukf)][static_cast<size_t>(frame)];
+      tr.ukf_srukf_diff[static_cast<size_t>(frame)] = std::abs(a - b) / a;
+    }
+    who = alive();
+    if (who.empty()) break;
+
+    const Filter& ref = *filters[who[0]];
+    if (predicted.size() != ref.state().layout.entries.size())
+      predicted.assign(ref.state().layout.entries.size(), Eigen::Vector2d::Constant(std::nan("")));
+    std::vector<FeatureCandidate> candidates;
+    for (const auto& [id, uv] : seen)
+      if (!known.count(id)) candidates.push_back({id, uv});
+    const MapDecisions d = manager.decide(frame, ref, predicted, candidates);
+    if (!d.delete_ids.empty()) {
+      apply(who, [&](Filter& f, StepForm) {
+        StepResult r;
+        const FeatureStatus st = f.delete_features(d.delete_ids);
+        r.ok = st.ok;
+        r.what = st.what;
+        return r;
+      });
+      manager.forget(d.delete_ids);
+    }
+    for (long id : d.convert_ids) {
+      who = alive();
+      offer(who, [id](Filter& f, StepForm form) {
+        return feature_step([&](bool central) { return f.convert_to_xyz(id, central); }, form);
+      });
+    }
+    if (!d.add.empty()) {
+      who = alive();
+      offer(who, [&](Filter& f, StepForm form) {
+        return feature_step([&](bool central) { return f.add_inverse_depth_features(d.add, central); }, form);
+      });
+    }
+    for (size_t f : alive())
+      tr.max_state_dim = std::max<long>(tr.max_state_dim, static_cast<long>(filters[f]->state().x.size()));
+  }
+  return tr;
+}
+
+}  // namespace
+
+NeesResult run_nees_experiment(const NeesOptions& o) {
+  if (o.scenario != "grid" && o.scenario != "tumble")
+    throw InputError("nees: --scenario must be grid or tumble, not '" + o.scenario + "'");
+  if (o.runs < 1) throw InputError("nees: --runs must be at least 1");
+  if (o.frames < 2) throw InputError("nees: --frames must be at least 2");
+  if (o.filters.empty()) throw InputError("nees: --filters is empty");
+  {
+    const PinholeRadTanCamera probe(synthetic_camera(false));
+    std::set<std::string> unique;
+    for (const std::string& f : o.filters) {
+      make_filter(f, probe, {});  // throws InputError naming the unknown filter
+      if (!unique.insert(f).second) throw InputError("nees: --filters names '" + f + "' twice");
+    }
+  }
+
+  std::vector<RunTrace> traces(static_cast<size_t>(o.runs));
+  // Runs are independent, so they are the unit of parallel work; inside a run every OpenMP
+  // region gets one thread (small regions over two contending teams spend their time spinning).
+#pragma omp parallel for schedule(dynamic) num_threads(std::max(1, o.threads))
+  for (int run = 0; run < o.runs; ++run) {
+    omp_set_num_threads(1);
+    traces[static_cast<size_t>(run)] = run_one(o, run);
+  }
+
+  NeesResult r;
+  r.frames = o.frames;
+  r.runs = o.runs;
+  r.filters = o.filters;
+  // R·ANEES ~ χ²(6R) for a consistent filter: the two-sided 95% interval, divided by R.
+  const double dof = 6.0 * o.runs;
+  r.lower_bound = chi_squared_quantile(0.025, dof) / o.runs;
+  r.upper_bound = chi_squared_quantile(0.975, dof) / o.runs;
+  const size_t T = static_cast<size_t>(o.frames);
+  double visible = 0;
+  long update_frames = 0;
+  for (const RunTrace& t : traces) {
+    r.realigned_steps += t.realigned;
+    r.refused_feature_operations += t.refused;
+    r.max_state_dim = std::max(r.max_state_dim, t.max_state_dim);
+    visible += t.visible_sum;
+    update_frames += o.frames - 1;
+  }
+  r.mean_visible_features = visible / static_cast<double>(std::max(1L, update_frames));
+  for (size_t f = 0; f < o.filters.size(); ++f) {
+    NeesFilterResult fr;
+    fr.anees.assign(T, std::nan(""));
+    fr.runs_alive.assign(T, 0);
+    for (const RunTrace& t : traces) {
+      fr.recoveries += t.recoveries[f];
+      if (t.failed[f]) {
+        ++fr.failures;
+        fr.failure_reasons.push_back("run " + std::to_string(&t - traces.data()) + ", " + t.failure_what[f]);
+      }
+    }
+    long in = 0, counted = 0;
+    double sum_all = 0;
+    for (size_t k = 0; k < T; ++k) {
+      double s = 0;
+      int n = 0;
+      for (const RunTrace& t : traces)
+        if (std::isfinite(t.nees[f][k])) s += t.nees[f][k], ++n;
+      fr.runs_alive[k] = n;
+      if (n == 0) continue;
+      fr.anees[k] = s / n;
+      ++counted;
+      sum_all += fr.anees[k];
+      const bool inside = fr.anees[k] >= r.lower_bound && fr.anees[k] <= r.upper_bound;
+      if (inside) ++in;
+      if (!inside && fr.first_frame_out < 0) fr.first_frame_out = static_cast<long>(k);
+    }
+    fr.fraction_in_bounds = counted ? static_cast<double>(in) / counted : 0.0;
+    fr.mean_anees = counted ? sum_all / counted : std::nan("");
+    for (long k = static_cast<long>(T) - 1; k >= 0 && std::isfinite(fr.anees[static_cast<size_t>(k)]) &&
+                                            fr.anees[static_cast<size_t>(k)] > r.upper_bound;
+         --k)
+      fr.sustained_exit_frame = k;
+    r.per_filter.push_back(fr);
+  }
+  const bool both = std::count(o.filters.begin(), o.filters.end(), "ukf") && std::count(o.filters.begin(), o.filters.end(), "srukf");
+  if (both) {
+    r.ukf_srukf_max_norm_diff = 0;
+    r.ukf_srukf_norm_diff.assign(T, 0.0);
+    for (size_t k = 0; k < T; ++k)
+      for (const RunTrace& t : traces)
+        if (std::isfinite(t.ukf_srukf_diff[k])) {
+          r.ukf_srukf_norm_diff[k] = std::max(r.ukf_srukf_norm_diff[k], t.ukf_srukf_diff[k]);
+          r.ukf_srukf_max_norm_diff = std::max(r.ukf_srukf_max_norm_diff, t.ukf_srukf_diff[k]);
+        }
+  }
+  return r;
+}
+
+}  // namespace srslam
