@@ -4,6 +4,11 @@ add_library(srslam_apps
   commands/eval_command.cpp
   commands/bench_command.cpp
   commands/nees_command.cpp
+  commands/run_command.cpp
+  pipeline/pipeline_config.cpp
+  pipeline/global_worker.cpp
+  pipeline/progress_bar.cpp
+  pipeline/run_pipeline.cpp
   experiments/nees_experiment.cpp
   experiments/filter_experiment.cpp
   experiments/bench_world.cpp

@@ -57,6 +57,7 @@ int main(int argc, char** argv) {
   srslam::add_eval_command(app);
   srslam::add_bench_command(app);
   srslam::add_nees_command(app);
+  srslam::add_run_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

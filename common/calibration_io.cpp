@@ -91,6 +91,19 @@ class Fields {
     const cv::FileNode node = root_[key];
     if (node.isNone()) fail_key(path_, key, "missing");
     cv::Mat value;
+    if (node.isMap()) {
+      // OpenCV allocates rows x cols before it counts the data, so a damaged size in a small
+      // file would ask for gigabytes (or INT_MAX rows for a non-integer): check both first.
+      const cv::FileNode rows = node["rows"], cols = node["cols"];
+      if (!rows.isInt() || !cols.isInt())
+        fail_key(path_, key, "not a matrix (rows and cols must be integers)");
+      const long long elements =
+          static_cast<long long>(static_cast<int>(rows)) * static_cast<int>(cols);
+      const size_t values = node["data"].size();
+      if (elements > static_cast<long long>(values))
+        fail_key(path_, key, "rows x cols is " + std::to_string(elements) + " but data has " +
+                                 std::to_string(values) + " values");
+    }
     try {
       if (node.isMap()) node >> value;
     } catch (const cv::Exception& e) {

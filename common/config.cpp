@@ -18,7 +18,8 @@ ConfigReader::ConfigReader(const std::string& path) : path_(path) {
   }
   const cv::FileNode root = fs_->root();
   if (!root.isMap() && !root.empty()) throw InputError(path + ": top level must be a map of keys");
-  for (const std::string& key : root.keys()) present_.insert(key);
+  if (root.isMap())  // keys() of an empty document's root throws a cv::Exception
+    for (const std::string& key : root.keys()) present_.insert(key);
 }
 
 ConfigReader::~ConfigReader() = default;

@@ -52,8 +52,13 @@ struct Submap {
   std::vector<SubmapFeature> features;
 
   // Square-root information of what this submap's own measurements added (ALGORITHM.md §9),
-  // over the exported vector [feature positions (3 each, in `features` order) | end pose δ(6)],
-  // the pose perturbed on the right, δ = [δρ; δφ]. Upper, one row per kept direction.
+  // over the exported error vector
+  //   e = [δX_1 … δX_m (3 each, `features` order) | δr (3) | δφ (3)],
+  //   X_true = X̂ + δX,  r_true = r̂ + δr,  R_true = R̂·Exp(δφ),
+  // where (R̂, r̂) is end_pose_base: the position error is additive in the base frame and the
+  // rotation error is on the right, the filter's own convention (ALGORITHM.md §1). A residual
+  // "estimate minus model", [X̂ − X; r̂ − r; Log(Rᵀ R̂)], has the same information to first
+  // order. Upper triangular, one row per kept direction (rows ≤ columns).
   Eigen::MatrixXd sqrt_information;
   long null_directions_dropped = 0;  // directions removed by the rank-revealing factor
 

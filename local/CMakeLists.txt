@@ -16,5 +16,8 @@ add_library(srslam_local
   feature_deletion.cpp
   feature_conversion.cpp
   map_management.cpp
+  lockstep.cpp
+  tracker.cpp
+  submap_builder.cpp
 )
 target_link_libraries(srslam_local PUBLIC srslam_common OpenMP::OpenMP_CXX)

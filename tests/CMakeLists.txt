@@ -38,3 +38,10 @@ target_link_libraries(bench_global PRIVATE srslam_global benchmark::benchmark)
 srslam_test(test_chi_squared)
 srslam_test(test_map_management)
 srslam_test(test_nees_experiment)
+srslam_test(test_global_mapper)
+srslam_test(test_submap_builder)
+
+# End-to-end regression on synthetic loops: minutes, not seconds, so a label of its own.
+add_executable(test_run_regression test_run_regression.cpp)
+target_link_libraries(test_run_regression PRIVATE srslam_apps GTest::gtest GTest::gtest_main)
+gtest_discover_tests(test_run_regression DISCOVERY_TIMEOUT 60 PROPERTIES LABELS regression TIMEOUT 900)

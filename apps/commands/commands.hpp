@@ -61,6 +61,9 @@ struct NeesCommandOptions {
 int run_nees(const NeesCommandOptions& options);
 void add_nees_command(CLI::App& app);
 
+// `srslam run`; its options are RunOptions (apps/pipeline/run_pipeline.hpp).
+void add_run_command(CLI::App& app);
+
 // "a,b,,c" → {"a", "b", "c"}.
 std::vector<std::string> split_comma_list(const std::string& list);
 

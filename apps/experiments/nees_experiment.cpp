@@ -10,6 +10,7 @@
 #include <set>
 
 #include "apps/experiments/filter_experiment.hpp"
+#include "local/tracker.hpp"
 #include "common/chi_squared.hpp"
 #include "common/error.hpp"
 #include "common/so3.hpp"
@@ -18,15 +19,6 @@
 namespace srslam {
 
 namespace {
-
-// Lower rank = preferred reference of the lockstep: the structured SRUKF takes the decisions
-// while it is alive, then the next filter that is.
-int reference_rank(const std::string& name) {
-  if (name == "srukf") return 0;
-  if (name == "srukf_dense") return 1;
-  if (name == "ukf") return 2;
-  return 3;
-}
 
 // The camera starts at the truth of frame 0 plus a draw from the prior it is given, so the
 // first NEES is itself a χ² sample and not an optimistic zero; the map starts empty.
@@ -88,10 +80,6 @@ RunTrace run_one(const NeesOptions& o, int run) {
     filters.push_back(make_filter(name, camera, fo));
     filters.back()->initialise(x0, P0);
   }
-  std::vector<size_t> order(F);
-  for (size_t f = 0; f < F; ++f) order[f] = f;
-  std::stable_sort(order.begin(), order.end(),
-                   [&](size_t a, size_t b) { return reference_rank(o.filters[a]) < reference_rank(o.filters[b]); });
   long ukf = -1, srukf = -1;
   for (size_t f = 0; f < F; ++f) {
     if (o.filters[f] == "ukf") ukf = static_cast<long>(f);
@@ -103,173 +91,60 @@ RunTrace run_one(const NeesOptions& o, int run) {
   tr.recoveries.assign(F, 0);
   tr.failed.assign(F, false);
   tr.failure_what.assign(F, "");
-  long frame = 0;
-  const auto fail = [&](size_t f, const std::string& why) {
-    if (tr.failed[f]) return;
-    tr.failed[f] = true;
-    tr.failure_what[f] = "frame " + std::to_string(frame) + ": " + why;
-  };
   tr.ukf_srukf_diff.assign(static_cast<size_t>(o.frames), std::nan(""));
+  std::vector<KnownPoint> known;
+  std::set<long> known_ids;
+  for (const Landmark& k : data.known_points) {
+    known.push_back({k.id, k.position});
+    known_ids.insert(k.id);
+  }
+  TrackerOptions to;
+  to.gate_probability = o.gate_probability;
+  to.map = o.map;
+  std::vector<Filter*> ptrs;
+  for (auto& f : filters) ptrs.push_back(f.get());
+  Tracker tracker(ptrs, to, data.calibration.width, data.calibration.height, known);
 
-  std::map<long, Eigen::Vector3d> known;
-  for (const Landmark& k : data.known_points) known[k.id] = k.position;
-  const double gate = chi_squared_quantile(o.gate_probability, 2.0);
-  MapManager manager(o.map, data.calibration.width, data.calibration.height);
-  const auto in_image = [&](const Eigen::Vector2d& p) {
-    return p.allFinite() && p.x() >= 0 && p.y() >= 0 && p.x() <= data.calibration.width - 1 &&
-           p.y() <= data.calibration.height - 1;
-  };
-
-  // The filters still going, reference first; `fail` retires one.
-  const auto alive = [&]() {
-    std::vector<size_t> a;
-    for (size_t f : order)
-      if (!tr.failed[f]) a.push_back(f);
-    return a;
-  };
-  // Filter steps: a filter that cannot do one cannot go on. Feature operations (add, convert)
-  // may be refused (say, a sigma point beyond ρ = 0): then no filter does it, and the run goes on.
-  const auto run_lockstep = [&](const std::vector<size_t>& who, const LockstepOperation& op, bool refusable) {
-    std::vector<Filter*> ptrs;
-    for (size_t f : who) ptrs.push_back(filters[f].get());
-    LockstepRunner runner(ptrs);
-    bool refused = false;
-    const std::vector<StepResult> r = refusable ? runner.apply_or_undo(op, &refused) : runner.apply(op);
-    tr.realigned += runner.realigned_steps();
-    if (refused) {
-      ++tr.refused;
-      return;
-    }
-    for (size_t k = 0; k < who.size(); ++k) {
-      if (r[k].recovered) ++tr.recoveries[who[k]];
-      if (!r[k].ok) fail(who[k], r[k].what);
-    }
-  };
-  const auto apply = [&](const std::vector<size_t>& who, const LockstepOperation& op) { run_lockstep(who, op, false); };
-  const auto offer = [&](const std::vector<size_t>& who, const LockstepOperation& op) { run_lockstep(who, op, true); };
-
-  for (frame = 0; frame < o.frames; ++frame) {
-    std::vector<size_t> who = alive();
-    if (who.empty()) break;
+  for (long frame = 0; frame < o.frames && tracker.any_alive(); ++frame) {
     const auto [lo, hi] = data.observations_of_frame(frame);
-    std::map<long, Eigen::Vector2d> seen;
+    FrameObservations seen;
     for (size_t i = lo; i < hi; ++i) seen[data.observations[i].landmark_id] = data.observations[i].uv;
-    Filter& ref0 = *filters[who[0]];
-    std::vector<Eigen::Vector2d> predicted(ref0.state().layout.entries.size(),
-                                           Eigen::Vector2d::Constant(std::nan("")));
     if (frame > 0) {
-      const double dt = data.groundtruth[frame].timestamp_s - data.groundtruth[frame - 1].timestamp_s;
-      apply(who, [dt](Filter& f, StepForm form) { return f.predict(dt, form); });
-      who = alive();
-      if (who.empty()) break;
-
-      // Every state feature and every known point seen now is predicted; the reference decides
-      // which are searched (predicted in the image), found (observed) and pass the gate.
-      const MapLayout layout = filters[who[0]]->state().layout;
-      std::vector<MeasurementTarget> targets;
-      std::vector<long> target_ids;
-      for (size_t k = 0; k < layout.entries.size(); ++k) {
-        MeasurementTarget t;
-        t.entry = k;
-        targets.push_back(t);
-        target_ids.push_back(layout.entries[k].id);
-      }
-      for (const auto& [id, X] : known)
-        if (seen.count(id)) {
-          MeasurementTarget t;
-          t.kind = MeasurementTarget::Kind::known_point;
-          t.known_point = X;
-          targets.push_back(t);
-          target_ids.push_back(id);
-        }
-      // A target is used only if every filter can predict it: one decision for all, and a
-      // follower is never asked to update with a measurement its own estimate cannot project.
-      PredictedMeasurements ref;
-      for (size_t k = 0; k < who.size(); ++k) {
-        PredictedMeasurements p = filters[who[k]]->predict_measurements(targets);
-        if (k == 0) {
-          ref = std::move(p);
-        } else {
-          for (size_t t = 0; t < targets.size(); ++t) ref.predictable[t] = ref.predictable[t] && p.predictable[t];
-        }
-      }
-      FrameMatchReport report;
-      std::vector<size_t> chosen;
-      std::vector<Eigen::Vector2d> z_chosen;
-      for (size_t t = 0; t < targets.size(); ++t) {
-        if (!ref.predictable[t]) continue;
-        const Eigen::Vector2d h = ref.mean.segment<2>(2 * static_cast<Eigen::Index>(t));
-        const bool is_feature = t < layout.entries.size();
-        if (is_feature) predicted[t] = h;
-        if (!in_image(h)) continue;
-        if (is_feature) report.attempted.push_back(target_ids[t]);
-        const auto it = seen.find(target_ids[t]);
-        if (it == seen.end()) continue;
-        const Eigen::Vector2d nu = it->second - h;
-        if (!(nu.dot(ref.innovation_covariance[t].ldlt().solve(nu)) <= gate)) continue;
-        chosen.push_back(t);
-        z_chosen.push_back(it->second);
-        if (is_feature) report.matched.push_back(target_ids[t]);
-      }
-      Eigen::VectorXd z(2 * static_cast<Eigen::Index>(chosen.size()));
-      for (size_t k = 0; k < chosen.size(); ++k) z.segment<2>(2 * static_cast<Eigen::Index>(k)) = z_chosen[k];
-      if (!chosen.empty())
-        apply(who, [&](Filter& f, StepForm form) { return f.update(chosen, z, form); });
-      manager.record(frame, report);
-      tr.visible_sum += static_cast<double>(report.matched.size());
-      who = alive();
-      if (who.empty()) break;
+      tracker.predict(data.groundtruth[frame].timestamp_s - data.groundtruth[frame - 1].timestamp_s);
+      tracker.predict_targets(seen);
+      tr.visible_sum += static_cast<double>(tracker.update(frame, seen).matches.matched.size());
     }
-
     // NEES of the camera pose now, then the map decisions for the next frame.
-    for (size_t f : who) {
+    for (size_t f = 0; f < F; ++f) {
+      if (tracker.failed(f)) continue;
       const double e = camera_pose_nees(*filters[f], data.groundtruth[static_cast<size_t>(frame)]);
       if (std::isfinite(e) && e >= 0) {
         tr.nees[f][static_cast<size_t>(frame)] = e;
       } else {
-        fail(f, "camera-pose NEES is " + std::to_string(e) + " (covariance no longer positive definite)");
+        tracker.retire(f, "camera-pose NEES is " + std::to_string(e) + " (covariance no longer positive definite)");
       }
     }
-    if (ukf >= 0 && srukf >= 0 && !tr.failed[static_cast<size_t>(ukf)] && !tr.failed[static_cast<size_t>(srukf)]) {
+    if (ukf >= 0 && srukf >= 0) {
       const double a = tr.nees[static_cast<size_t>(ukf)][static_cast<size_t>(frame)];
       const double b = tr.nees[static_cast<size_t>(srukf)][static_cast<size_t>(frame)];
-      tr.ukf_srukf_diff[static_cast<size_t>(frame)] = std::abs(a - b) / a;
+      if (std::isfinite(a) && std::isfinite(b)) tr.ukf_srukf_diff[static_cast<size_t>(frame)] = std::abs(a - b) / a;
     }
-    who = alive();
-    if (who.empty()) break;
-
-    const Filter& ref = *filters[who[0]];
-    if (predicted.size() != ref.state().layout.entries.size())
-      predicted.assign(ref.state().layout.entries.size(), Eigen::Vector2d::Constant(std::nan("")));
     std::vector<FeatureCandidate> candidates;
     for (const auto& [id, uv] : seen)
-      if (!known.count(id)) candidates.push_back({id, uv});
-    const MapDecisions d = manager.decide(frame, ref, predicted, candidates);
-    if (!d.delete_ids.empty()) {
-      apply(who, [&](Filter& f, StepForm) {
-        StepResult r;
-        const FeatureStatus st = f.delete_features(d.delete_ids);
-        r.ok = st.ok;
-        r.what = st.what;
-        return r;
-      });
-      manager.forget(d.delete_ids);
-    }
-    for (long id : d.convert_ids) {
-      who = alive();
-      offer(who, [id](Filter& f, StepForm form) {
-        return feature_step([&](bool central) { return f.convert_to_xyz(id, central); }, form);
-      });
-    }
-    if (!d.add.empty()) {
-      who = alive();
-      offer(who, [&](Filter& f, StepForm form) {
-        return feature_step([&](bool central) { return f.add_inverse_depth_features(d.add, central); }, form);
-      });
-    }
-    for (size_t f : alive())
-      tr.max_state_dim = std::max<long>(tr.max_state_dim, static_cast<long>(filters[f]->state().x.size()));
+      if (!known_ids.count(id)) candidates.push_back({id, uv});
+    tracker.manage(frame, candidates);
+    for (Filter* f : tracker.alive())
+      tr.max_state_dim = std::max<long>(tr.max_state_dim, static_cast<long>(f->state().x.size()));
   }
+  for (size_t f = 0; f < F; ++f) {
+    tr.recoveries[f] = tracker.recoveries(f);
+    if (tracker.failed(f)) {
+      tr.failed[f] = true;
+      tr.failure_what[f] = tracker.failure_reason(f);
+    }
+  }
+  tr.realigned = tracker.realigned_steps();
+  tr.refused = tracker.refused_feature_operations();
   return tr;
 }
 

@@ -2,6 +2,7 @@
 
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -36,6 +37,7 @@ void write_plot_png(const std::string& path, const std::vector<PlotSeries>& seri
          << "set title " << quoted(o.title) << "\nset xlabel " << quoted(o.x_label) << "\nset ylabel "
          << quoted(o.y_label) << "\nset grid\nset key left top\n";
   if (o.log_x) script << "set logscale x\n";
+  if (o.equal_axes) script << "set size ratio -1\n";
   if (o.log_y) script << "set logscale y\n";
   for (double y : o.horizontal_lines_y) {
     script << "set arrow from graph 0, first " << y << " to graph 1, first " << y << " nohead dt 2 lc rgb 'gray40'\n";
@@ -44,7 +46,14 @@ void write_plot_png(const std::string& path, const std::vector<PlotSeries>& seri
   for (size_t i = 0; i < series.size(); ++i) {
     const fs::path data = dir / ("s" + std::to_string(i) + ".dat");
     std::ofstream out(data);
-    for (const auto& [x, y] : series[i].points) out << x << " " << y << "\n";
+    // A non-finite point is a break: gnuplot starts a new line segment after a blank line.
+    for (const auto& [x, y] : series[i].points) {
+      if (std::isfinite(x) && std::isfinite(y)) {
+        out << x << " " << y << "\n";
+      } else {
+        out << "\n";
+      }
+    }
     script << (i ? ", " : "") << quoted(data.string()) << " using 1:2 with " << series[i].style << " title "
            << quoted(series[i].title);
   }

@@ -10,13 +10,14 @@ namespace srslam {
 
 struct PlotSeries {
   std::string title;
-  std::vector<std::pair<double, double>> points;
+  std::vector<std::pair<double, double>> points;  // a non-finite point breaks the line
   std::string style = "linespoints";  // gnuplot "with" clause
 };
 
 struct PlotOptions {
   std::string title, x_label, y_label;
   bool log_x = false, log_y = false;
+  bool equal_axes = false;  // one metre is as long on both axes (top views)
   int width_px = 900, height_px = 600;
   std::vector<double> horizontal_lines_y;  // dashed reference levels, e.g. χ² bounds
 };

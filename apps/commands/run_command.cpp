@@ -1,0 +1,33 @@
+// `srslam run`: the whole system on a dataset (apps/pipeline/run_pipeline.hpp).
+#include <cstdio>
+#include <memory>
+
+#include "apps/commands/commands.hpp"
+#include "apps/pipeline/pipeline_config.hpp"
+#include "apps/pipeline/run_pipeline.hpp"
+
+namespace srslam {
+
+void add_run_command(CLI::App& app) {
+  auto o = std::make_shared<RunOptions>();
+  auto print_config = std::make_shared<bool>(false);
+  CLI::App* sub = app.add_subcommand("run", "Track a dataset with submaps and close loops; write trajectory, map, summary");
+  sub->add_option("--input", o->input_dir, "Dataset folder (the on-disk format of `srslam simulate`)");
+  sub->add_option("--out", o->out_dir, "Output folder");
+  sub->add_option("--gt", o->gt_path, "Ground truth (TUM) to evaluate against; default: the dataset's own");
+  sub->add_option("--config", o->config_path, "YAML file of tunables (see --print-config)");
+  sub->add_flag("--deterministic", o->deterministic, "Global layer inline at each submap close, fixed thread counts");
+  sub->add_flag("--no-loop-closure", o->no_loop_closure, "Odometry edges only");
+  sub->add_flag("--single-map", o->single_map, "One SRUKF map without the submap bound (for comparison)");
+  sub->add_option("--max-frames", o->max_frames, "Stop after this many frames (0: all)");
+  sub->add_flag("--print-config", *print_config, "Print every tunable with its default and exit");
+  sub->callback([o, print_config]() {
+    if (*print_config) {
+      std::fputs(default_pipeline_config_yaml().c_str(), stdout);
+      return;
+    }
+    run_slam(*o);
+  });
+}
+
+}  // namespace srslam

@@ -1,0 +1,108 @@
+#include "apps/pipeline/pipeline_config.hpp"
+
+#include <algorithm>
+#include <functional>
+#include <sstream>
+#include <vector>
+
+#include "common/config.hpp"
+#include "common/error.hpp"
+#include "local/sigma_points.hpp"
+
+namespace srslam {
+
+namespace {
+
+// One table of (key, reader) pairs drives both the reading and the printed defaults, so the
+// two cannot disagree.
+struct Key {
+  std::string name, comment;
+  std::function<void(ConfigReader&, PipelineConfig&)> read;
+  std::function<std::string(const PipelineConfig&)> show;
+};
+
+template <typename T>
+std::string str(T v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+#define SRSLAM_DOUBLE(key, field, why)                                                            \
+  Key{key, why, [](ConfigReader& r, PipelineConfig& c) { c.field = r.get_double(key, c.field); }, \
+      [](const PipelineConfig& c) { return str(c.field); }}
+#define SRSLAM_INT(key, field, why)                                                            \
+  Key{key, why, [](ConfigReader& r, PipelineConfig& c) { c.field = r.get_int(key, c.field); }, \
+      [](const PipelineConfig& c) { return str(c.field); }}
+
+std::vector<Key> keys() {
+  return {
+      Key{"filter", "local filter: srukf, srukf_dense, ukf, ekf",
+          [](ConfigReader& r, PipelineConfig& c) {
+            c.local.filter = r.get_string("filter", c.local.filter);
+            const std::vector<std::string> names = filter_names();
+            if (std::find(names.begin(), names.end(), c.local.filter) == names.end())
+              throw InputError("unknown filter '" + c.local.filter + "'");
+          },
+          [](const PipelineConfig& c) { return c.local.filter; }},
+      Key{"sigma_scheme", "paper, scaled, cubature, central",
+          [](ConfigReader& r, PipelineConfig& c) {
+            c.local.filter_options.sigma_scheme =
+                parse_sigma_scheme(r.get_string("sigma_scheme", sigma_scheme_name(c.local.filter_options.sigma_scheme)));
+          },
+          [](const PipelineConfig& c) { return sigma_scheme_name(c.local.filter_options.sigma_scheme); }},
+      SRSLAM_DOUBLE("sigma_pixel_px", local.filter_options.sigma_pixel_px, "measurement noise per axis"),
+      SRSLAM_DOUBLE("sigma_acc_mps2", local.filter_options.motion.sigma_acc_mps2, "motion model, per axis"),
+      SRSLAM_DOUBLE("sigma_alpha_radps2", local.filter_options.motion.sigma_alpha_radps2, "motion model, per axis"),
+      SRSLAM_DOUBLE("initial_inverse_depth_per_m", local.filter_options.initial_inverse_depth_per_m, "rho0"),
+      SRSLAM_DOUBLE("sigma_inverse_depth_per_m", local.filter_options.sigma_inverse_depth_per_m, "sigma_rho"),
+      SRSLAM_INT("submap_max_features", local.max_features, "the submap closes at this many features"),
+      SRSLAM_INT("lost_after_untracked_frames", local.lost_after_untracked_frames, "ends a submap as lost"),
+      SRSLAM_DOUBLE("start_sigma_vel_mps", local.start_sigma_vel_mps, "velocity prior of a fresh start"),
+      SRSLAM_DOUBLE("start_sigma_angvel_radps", local.start_sigma_angvel_radps, "angular velocity prior"),
+      SRSLAM_DOUBLE("gate_probability", local.tracker.gate_probability, "chi-square gate per innovation"),
+      SRSLAM_INT("min_matched_for_tracked", local.tracker.min_matched_for_tracked, "frames_tracked rule"),
+      SRSLAM_INT("min_visible_features", local.tracker.map.min_visible_features, "start features below this"),
+      SRSLAM_INT("max_visible_features", local.tracker.map.max_visible_features, "never more visible"),
+      SRSLAM_INT("max_new_features_per_frame", local.tracker.map.max_new_per_frame, ""),
+      SRSLAM_INT("min_attempts_before_delete", local.tracker.map.min_attempts_before_delete, ""),
+      SRSLAM_DOUBLE("min_match_ratio", local.tracker.map.min_match_ratio, "delete below this"),
+      SRSLAM_DOUBLE("linearity_threshold", local.tracker.map.linearity_threshold, "ID -> XYZ"),
+      SRSLAM_INT("loop_skip_recent_submaps", global.skip_recent_submaps, ""),
+      SRSLAM_INT("loop_min_shared_features", global.min_shared_features, ""),
+      SRSLAM_INT("loop_max_candidates_per_submap", global.max_candidates_per_submap, ""),
+      SRSLAM_DOUBLE("loop_chi2_probability", global.pose_graph.chi2_gate_probability, "loop edge gate"),
+      SRSLAM_DOUBLE("odometry_log_scale_sigma", global.odometry_log_scale_sigma, "configured scale prior"),
+  };
+}
+
+#undef SRSLAM_DOUBLE
+#undef SRSLAM_INT
+
+}  // namespace
+
+PipelineConfig read_pipeline_config(const std::string& path) {
+  PipelineConfig c;
+  c.local.filter_options.sigma_pixel_px = 0.5;  // the synthetic datasets' noise
+  ConfigReader reader(path);
+  for (const Key& k : keys()) {
+    try {
+      k.read(reader, c);
+    } catch (const InputError& e) {
+      const std::string what = e.what();
+      // Errors from a reader already name the file; others (an unknown filter) get it here.
+      throw InputError(what.rfind(path, 0) == 0 || path.empty() ? what : path + ": key '" + k.name + "': " + what);
+    }
+  }
+  reader.finish();
+  return c;
+}
+
+std::string default_pipeline_config_yaml() {
+  const PipelineConfig c = read_pipeline_config("");
+  std::string out = "%YAML:1.0\n---\n# srslam run: every tunable with its default\n";
+  for (const Key& k : keys()) out += k.name + ": " + k.show(c) + (k.comment.empty() ? "" : "  # " + k.comment) + "\n";
+  return out;
+}
+
+}  // namespace srslam

@@ -1,0 +1,292 @@
+#include "apps/pipeline/run_pipeline.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "apps/pipeline/global_worker.hpp"
+#include "apps/pipeline/pipeline_config.hpp"
+#include "apps/pipeline/progress_bar.hpp"
+#include "apps/plots/gnuplot.hpp"
+#include "common/alignment.hpp"
+#include "common/atomic_file.hpp"
+#include "common/error.hpp"
+#include "common/map_ply.hpp"
+#include "common/submap_io.hpp"
+#include "common/trajectory_metrics.hpp"
+#include "datasets/dataset.hpp"
+#include "global/trajectory_assembly.hpp"
+
+namespace srslam {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const size_t k = std::min(v.size() - 1, static_cast<size_t>(std::floor(q * static_cast<double>(v.size() - 1) + 0.5)));
+  return v[k];
+}
+
+std::vector<double> slice(const std::vector<double>& v, size_t begin, size_t end) {
+  return std::vector<double>(v.begin() + static_cast<long>(std::min(begin, v.size())),
+                             v.begin() + static_cast<long>(std::min(end, v.size())));
+}
+
+// The world frame of the outputs: the first camera's, or the ground truth's when the dataset
+// has known reference points (they are given in it, like MonoSLAM's target, and fix gauge and
+// scale at the start).
+struct WorldStart {
+  SE3 T_W_B0;
+  std::vector<KnownPoint> known_in_base;
+};
+
+WorldStart world_start(const Dataset& data) {
+  WorldStart w;
+  if (data.known_points.empty() || data.groundtruth.empty()) return w;
+  const StampedPose& g0 = data.groundtruth[0];
+  w.T_W_B0 = SE3(SO3(g0.orientation.toRotationMatrix()), g0.position);
+  const SE3 T_B0_W = w.T_W_B0.inverse();
+  for (const Landmark& k : data.known_points) w.known_in_base.push_back({k.id, T_B0_W * k.position});
+  return w;
+}
+
+Trajectory trajectory_from_bases(const std::vector<SubmapFrames>& frames, const std::map<long, Sim3>& bases_in_b0,
+                                 const SE3& T_W_B0) {
+  std::map<long, Sim3> bases;
+  for (const auto& [id, T] : bases_in_b0) bases[id] = Sim3::from_se3(T_W_B0) * T;
+  return to_trajectory(assemble_trajectory(frames, bases));
+}
+
+// The similarity that puts `est` on `gt` (identity without ground truth): monocular
+// trajectories are up to scale, so a top view compares shapes only after it.
+SimilarityTransform alignment_to(const Trajectory& gt, const Trajectory& est) {
+  SimilarityTransform S;
+  if (gt.empty()) return S;
+  std::vector<StampedPose> a, b;
+  for (const PosePair& p : associate_by_timestamp(gt, est, 0.01)) {
+    a.push_back(est[p.est_index]);
+    b.push_back(gt[p.gt_index]);
+  }
+  align_poses(a, b, AlignmentKind::sim3, &S);
+  return S;
+}
+
+void write_plots(const std::string& out, const Trajectory& gt, const Trajectory& est, const Trajectory& open_loop,
+                 const std::vector<Eigen::Vector3d>& bases, const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& loops,
+                 const std::vector<double>& frame_ms) {
+  const SimilarityTransform S = alignment_to(gt, est), S_open = alignment_to(gt, open_loop);
+  const auto xy = [](const Trajectory& t, const SimilarityTransform& A, const std::string& title,
+                     const std::string& style) {
+    PlotSeries s;
+    s.title = title;
+    s.style = style;
+    for (const StampedPose& p : t) {
+      const Eigen::Vector3d q = A.apply(p.position);
+      s.points.push_back({q.x(), q.y()});
+    }
+    return s;
+  };
+  std::vector<PlotSeries> top;
+  if (!gt.empty()) top.push_back(xy(gt, SimilarityTransform(), "ground truth", "lines lc rgb 'gray50'"));
+  top.push_back(xy(open_loop, S_open, "open loop", "lines lc rgb 'orange'"));
+  top.push_back(xy(est, S, "estimate", "lines lc rgb 'blue'"));
+  PlotSeries b;
+  b.title = "submap bases";
+  b.style = "points pt 7 ps 0.6 lc rgb 'red'";
+  for (const Eigen::Vector3d& p : bases) {
+    const Eigen::Vector3d q = S.apply(p);
+    b.points.push_back({q.x(), q.y()});
+  }
+  top.push_back(b);
+  PlotSeries l;
+  l.title = "loop edges";
+  l.style = "lines lw 2 lc rgb 'dark-green'";
+  for (const auto& [a0, c0] : loops) {
+    const Eigen::Vector3d a = S.apply(a0), c = S.apply(c0);
+    l.points.push_back({a.x(), a.y()});
+    l.points.push_back({c.x(), c.y()});
+    l.points.push_back({NAN, NAN});
+  }
+  if (!loops.empty()) top.push_back(l);
+  PlotOptions po;
+  po.title = gt.empty() ? "Top view (x-y)" : "Top view (x-y), estimates aligned to the ground truth (Sim3)";
+  po.x_label = "x [m]";
+  po.y_label = "y [m]";
+  po.equal_axes = true;
+  write_plot_png(out + "/trajectory_top.png", top, po);
+  PlotSeries t;
+  t.title = "time per frame";
+  t.style = "lines";
+  for (size_t k = 0; k < frame_ms.size(); ++k) t.points.push_back({static_cast<double>(k), frame_ms[k]});
+  PlotOptions pt;
+  pt.title = "Local layer time per frame";
+  pt.x_label = "frame";
+  pt.y_label = "ms";
+  write_plot_png(out + "/frame_time.png", {t}, pt);
+}
+
+}  // namespace
+
+int run_slam(const RunOptions& o) {
+  const auto t_start = Clock::now();
+  if (o.input_dir.empty()) throw InputError("run: --input is required");
+  if (o.out_dir.empty()) throw InputError("run: --out is required");
+  PipelineConfig cfg = read_pipeline_config(o.config_path);
+  const Dataset data = read_dataset(o.input_dir);
+  const Trajectory gt = !o.gt_path.empty() ? read_tum_trajectory(o.gt_path) : data.groundtruth;
+  if (o.single_map) cfg.local.single_map = true;
+  if (o.no_loop_closure) cfg.global.max_candidates_per_submap = 0;
+  // The filter's OpenMP regions are small: one thread for them, the other core for the global
+  // layer. Results do not depend on it (tested), and --deterministic fixes it anyway.
+  omp_set_num_threads(1);
+  cfg.global.pose_graph.threads = 1;
+
+  const std::string out = o.out_dir, submap_dir = o.out_dir + "/submaps";
+  ensure_directory(out);
+  ensure_directory(submap_dir);
+  nlohmann::json summary;
+  summary["completed"] = false;  // until the end: a run that dies says so
+  summary["input"] = o.input_dir;
+  write_file_atomically(out + "/summary.json", summary.dump(2) + "\n");
+
+  const long frames = o.max_frames > 0 ? std::min<long>(o.max_frames, static_cast<long>(data.groundtruth.size()))
+                                       : static_cast<long>(data.groundtruth.size());
+  const PinholeRadTanCamera camera(data.calibration);
+  const WorldStart ws = world_start(data);
+  std::set<long> known_ids;
+  for (const KnownPoint& k : ws.known_in_base) known_ids.insert(k.id);
+
+  SubmapBuilder builder(camera, cfg.local);
+  GlobalWorker worker(cfg.global, o.deterministic);
+  std::vector<SubmapFrames> submap_frames_list;
+  std::vector<Submap> ends;  // end poses and links, for the open-loop chain (features dropped)
+  const auto store = [&](std::vector<Submap> closed) {
+    for (Submap& s : closed) {
+      write_submap(submap_dir + "/" + submap_file_name(s.id), s);
+      submap_frames_list.push_back(submap_frames(s));
+      Submap light;
+      light.id = s.id;
+      light.previous_id = s.previous_id;
+      light.end_pose_base = s.end_pose_base;
+      ends.push_back(light);
+      worker.submit(std::move(s));
+    }
+  };
+
+  ProgressBar progress(frames, o.progress && stderr_is_terminal());
+  std::vector<double> frame_ms;
+  long tracked = 0;
+  if (frames > 0) builder.start(0, data.groundtruth[0].timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
+                                ws.known_in_base);
+  for (long f = 0; f < frames; ++f) {
+    const auto t0 = Clock::now();
+    const auto [lo, hi] = data.observations_of_frame(f);
+    FrameObservations seen;
+    std::vector<FeatureCandidate> candidates;
+    for (size_t i = lo; i < hi; ++i) {
+      const Observation& ob = data.observations[i];
+      seen[ob.landmark_id] = ob.uv;
+      if (!known_ids.count(ob.landmark_id)) candidates.push_back({ob.landmark_id, ob.uv});
+    }
+    const BuilderFrameReport r = builder.process(f, data.groundtruth[static_cast<size_t>(f)].timestamp_s, seen, candidates);
+    if (r.tracker.tracked) ++tracked;
+    if (r.closed) store(builder.take_closed());
+    frame_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    progress.update(f + 1, "submap " + std::to_string(builder.current_submap_id()));
+  }
+  builder.finish();
+  store(builder.take_closed());
+  progress.finish();
+  const GlobalMapper& mapper = worker.finish();
+
+  // Trajectories: after the global layer, and the odometry chain before any loop closure.
+  std::map<long, Sim3> bases, chain;
+  for (long id : mapper.base_ids())
+    if (const auto T = mapper.base_pose(id)) bases[id] = *T;
+  Sim3 T = Sim3();
+  for (const Submap& s : ends) {
+    chain[s.id] = T;
+    T = T * Sim3::from_se3(s.end_pose_base);
+  }
+  const Trajectory est = trajectory_from_bases(submap_frames_list, bases, ws.T_W_B0);
+  const Trajectory open_loop = trajectory_from_bases(submap_frames_list, chain, ws.T_W_B0);
+  write_tum_trajectory(out + "/trajectory.txt", est);
+  write_tum_trajectory(out + "/trajectory_open_loop.txt", open_loop);
+
+  std::vector<PlyPoint> ply;
+  const Sim3 W = Sim3::from_se3(ws.T_W_B0);
+  for (const WorldLandmark& l : mapper.world_landmarks()) ply.push_back({W * l.position_world, l.id, 0});
+  std::vector<Eigen::Vector3d> base_positions;
+  for (const auto& [id, Tb] : bases) {
+    base_positions.push_back((W * Tb).translation());
+    ply.push_back({base_positions.back(), id, 1});
+  }
+  write_map_ply(out + "/map.ply", ply);
+
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> loop_segments;
+  nlohmann::json loop_json = nlohmann::json::array();
+  for (const LoopEdge& e : mapper.accepted_loop_edges()) {
+    if (bases.count(e.old_id) && bases.count(e.new_id))
+      loop_segments.push_back({(W * bases[e.old_id]).translation(), (W * bases[e.new_id]).translation()});
+    const Eigen::Vector3d t = e.T_old_new.translation(), phi = e.T_old_new.rotation().log();
+    loop_json.push_back({{"old_submap", e.old_id}, {"new_submap", e.new_id}, {"inliers", e.inliers},
+                         {"rms_error_m", e.rms_error_m}, {"scale", e.T_old_new.scale()},
+                         {"translation", {t.x(), t.y(), t.z()}}, {"rotation_log", {phi.x(), phi.y(), phi.z()}}});
+  }
+
+  const GlobalMapperStats& st = mapper.stats();
+  const size_t decile = std::max<size_t>(1, frame_ms.size() / 10);
+  summary["completed"] = true;
+  summary["frames"] = frames;
+  summary["frames_tracked"] = tracked;
+  summary["submaps"] = static_cast<long>(submap_frames_list.size());
+  summary["loops_closed"] = st.loops_closed;
+  summary["loop_candidates_rejected"] = st.loop_candidates_rejected;
+  summary["loop_edges"] = loop_json;  // accepted, T_old_new: p_old ≈ s·R·p_new + t
+  summary["max_state_size"] = builder.max_state_dim();
+  summary["frame_ms"] = {{"p50", percentile(frame_ms, 0.5)}, {"p90", percentile(frame_ms, 0.9)},
+                         {"max", frame_ms.empty() ? 0.0 : *std::max_element(frame_ms.begin(), frame_ms.end())}};
+  summary["frame_ms_first_decile_p50"] = percentile(slice(frame_ms, 0, decile), 0.5);
+  summary["frame_ms_last_decile_p50"] = percentile(slice(frame_ms, frame_ms.size() - decile, frame_ms.size()), 0.5);
+  summary["global_solve_ms"] = {{"total", st.total_solve_ms}, {"max", st.max_solve_ms}};
+  summary["numerical_recoveries"] = builder.numerical_recoveries();
+  // How the odometry edges had to be weighted (global/edge_information.hpp): a feature block
+  // without information, a 7×7 that needed jitter, or the configured fallback sigmas.
+  summary["odometry_weighting"] = {{"marginalisation_degenerate", st.marginalisation_degenerate},
+                                   {"jitter", st.odometry_jitter},
+                                   {"fallbacks", st.odometry_fallbacks}};
+  summary["null_directions_dropped"] = builder.null_directions_dropped();
+  summary["handoff_failures"] = builder.handoff_failures();
+  summary["mode"] = o.single_map ? "single_map" : "submaps";
+  summary["deterministic"] = o.deterministic;
+  summary["loop_closure"] = !o.no_loop_closure;
+  summary["joining"] = "not run: the trajectory and map come from the Sim(3) pose graph";
+  if (!gt.empty()) {
+    summary["ate"] = metrics_to_json(evaluate_trajectory(gt, est, {}));
+    summary["ate_open_loop"] = metrics_to_json(evaluate_trajectory(gt, open_loop, {}));
+  }
+  write_plots(out, gt, est, open_loop, base_positions, loop_segments, frame_ms);
+  const double wall_s = std::chrono::duration<double>(Clock::now() - t_start).count();
+  summary["fps"] = wall_s > 0 ? frames / wall_s : 0.0;
+  summary["wall_s"] = wall_s;
+  write_file_atomically(out + "/summary.json", summary.dump(2) + "\n");
+  std::printf("run: %ld frames (%ld tracked), %zu submaps, %ld loops closed, %.1f frames/s", frames, tracked,
+              submap_frames_list.size(), st.loops_closed, summary["fps"].get<double>());
+  if (summary.contains("ate"))
+    std::printf(", ATE %.3f m (%.2f %% of the path; open loop %.3f m)", summary["ate"]["ate_rmse"].get<double>(),
+                summary["ate"]["ate_percent_of_path"].get<double>(), summary["ate_open_loop"]["ate_rmse"].get<double>());
+  std::printf("\n");
+  return 0;
+}
+
+}  // namespace srslam

@@ -1,0 +1,24 @@
+#pragma once
+// `srslam run`: Source → Tracker (SubmapBuilder) → SubmapStore (OUT/submaps) → GlobalMapper →
+// outputs (ARCHITECTURE.md, "One frame, one submap, one loop").
+#include <string>
+
+namespace srslam {
+
+struct RunOptions {
+  std::string input_dir;    // an on-disk dataset (README, "On-disk dataset format")
+  std::string out_dir;
+  std::string gt_path;      // optional; else the dataset's own groundtruth.txt is the truth
+  std::string config_path;  // optional YAML of tunables
+  bool deterministic = false;     // the global layer inline, thread counts fixed
+  bool no_loop_closure = false;
+  bool single_map = false;        // one unbounded SRUKF map, no submaps (comparison)
+  long max_frames = 0;            // 0: all
+  bool progress = true;           // drawn only when stderr is a terminal
+};
+
+// Writes every output (README, "Outputs of srslam run"); returns 0. Throws InputError for bad
+// input; a run that stops early leaves summary.json with "completed": false.
+int run_slam(const RunOptions& options);
+
+}  // namespace srslam

@@ -1,0 +1,403 @@
+#include "local/submap_builder.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/QR>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <set>
+
+#include "common/error.hpp"
+#include "common/so3.hpp"
+#include "local/feature_initialisation.hpp"
+#include "local/measurement_model.hpp"
+#include "local/sigma_points.hpp"
+#include "local/upper_factor.hpp"
+
+namespace srslam {
+
+namespace {
+
+// Index of each id in a layout.
+std::map<long, size_t> entry_index(const MapLayout& layout) {
+  std::map<long, size_t> m;
+  for (size_t k = 0; k < layout.entries.size(); ++k) m[layout.entries[k].id] = k;
+  return m;
+}
+
+std::vector<Eigen::Index> columns_of(const MapEntry& e) {
+  std::vector<Eigen::Index> c;
+  for (Eigen::Index i = 0; i < entry_dim(e.kind); ++i) c.push_back(e.offset + i);
+  return c;
+}
+
+Eigen::MatrixXd select(const Eigen::MatrixXd& P, const std::vector<Eigen::Index>& idx) {
+  const Eigen::Index n = static_cast<Eigen::Index>(idx.size());
+  Eigen::MatrixXd out(n, n);
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index j = 0; j < n; ++j) out(i, j) = P(idx[static_cast<size_t>(i)], idx[static_cast<size_t>(j)]);
+  return out;
+}
+
+}  // namespace
+
+SubmapBuilder::SubmapBuilder(const PinholeRadTanCamera& camera, const SubmapBuilderOptions& options)
+    : camera_(camera), options_(options) {
+  // The submap bound, not the map manager's, limits the state: the manager never removes a
+  // feature only to make room (except in single-map mode, where nothing else bounds it...
+  // and where the comparison wants it unbounded).
+  options_.tracker.map.max_features = std::numeric_limits<int>::max() / 2;
+}
+
+SE3 SubmapBuilder::current_pose_base() const {
+  const FilterState& s = filter_->state();
+  const Eigen::Index c = s.layout.camera_offset();
+  return SE3(SO3(s.R_E * SO3::exp(s.x.segment<3>(c + kCamRot)).matrix()), s.x.segment<3>(c + kCamPos));
+}
+
+void SubmapBuilder::start(long frame, double timestamp_s, const Eigen::Vector3d& v, const Eigen::Vector3d& w,
+                          std::vector<KnownPoint> known_points) {
+  known_ = std::move(known_points);
+  Eigen::MatrixXd P0;
+  FilterState x0 = resting_start(&P0);
+  x0.x.segment<3>(kCamVel) = v;
+  x0.x.segment<3>(kCamAngVel) = w;
+  open_submap(frame, -1, x0, P0, {}, Eigen::MatrixXd());
+  fresh_start_ = true;
+  last_timestamp_s_ = timestamp_s;
+}
+
+bool SubmapBuilder::open_submap(long first_frame, long previous_id, const FilterState& x0, const Eigen::MatrixXd& P0,
+                                std::vector<long> inherited_ids, const Eigen::MatrixXd& inherited_prior) {
+  submap_id_ = next_id_++;
+  current_ = Submap();
+  current_.id = submap_id_;
+  current_.previous_id = previous_id;
+  current_.first_frame = first_frame;
+  current_.last_frame = first_frame - 1;
+  inherited_ids_ = std::move(inherited_ids);
+  inherited_prior_ = inherited_prior;
+  filter_ = make_filter(options_.filter, camera_, options_.filter_options);
+  try {
+    filter_->initialise(x0, P0);
+  } catch (const InputError&) {
+    --next_id_;
+    return false;
+  }
+  recoveries_seen_ = 0;
+  // Known points are constants of the first base's frame only: later bases are uncertain in it.
+  tracker_ = std::make_unique<Tracker>(std::vector<Filter*>{filter_.get()}, options_.tracker, camera_.intrinsics().width,
+                                       camera_.intrinsics().height, submap_id_ == 0 ? known_ : std::vector<KnownPoint>{});
+  untracked_run_ = 0;
+  return true;
+}
+
+BuilderFrameReport SubmapBuilder::process(long frame, double timestamp_s, const FrameObservations& seen,
+                                          const std::vector<FeatureCandidate>& candidates) {
+  BuilderFrameReport rep;
+  // A fresh start (the first frame, or the first after a lost track) is the base itself: there
+  // is nothing to predict from. Otherwise the camera moves from the last frame, which may be
+  // the previous submap's last (the base of this one).
+  if (!fresh_start_) {
+    const double dt = timestamp_s - last_timestamp_s_;
+    tracker_->predict(dt > 0 ? dt : 1.0 / camera_.intrinsics().fps);
+    tracker_->predict_targets(seen);
+    rep.tracker = tracker_->update(frame, seen);
+  }
+  fresh_start_ = false;
+  last_timestamp_s_ = timestamp_s;
+  if (!tracker_->any_alive()) {
+    // The filter could not go on: the submap ends as lost, and the next starts afresh.
+    current_.last_frame = frame - 1;
+    close_submap(true);
+    // This frame opens the fresh submap (a fresh start has nothing to predict, so this cannot
+    // come back here).
+    BuilderFrameReport again = process(frame, timestamp_s, seen, candidates);
+    again.closed = true;
+    return again;
+  }
+  last_matched_ = rep.tracker.matches.matched;
+  rep.tracker.decisions = tracker_->manage(frame, candidates);
+  current_.frame_timestamps_s.push_back(timestamp_s);
+  current_.frame_poses_base.push_back(current_pose_base());
+  current_.last_frame = frame;
+  max_state_dim_ = std::max<long>(max_state_dim_, static_cast<long>(filter_->state().x.size()));
+  rep.numerical_recoveries = tracker_->recoveries(0) - recoveries_seen_;
+  recoveries_seen_ = tracker_->recoveries(0);
+  recoveries_total_ += rep.numerical_recoveries;
+
+  untracked_run_ = rep.tracker.tracked ? 0 : untracked_run_ + 1;
+  const bool lost = untracked_run_ >= options_.lost_after_untracked_frames;
+  const bool full = !options_.single_map &&
+                    static_cast<long>(filter_->state().layout.entries.size()) >= options_.max_features;
+  if (lost || full) {
+    close_submap(lost);
+    rep.closed = true;
+  }
+  return rep;
+}
+
+void SubmapBuilder::finish() {
+  if (current_.last_frame >= current_.first_frame) close_submap(false);
+}
+
+std::vector<Submap> SubmapBuilder::take_closed() {
+  std::vector<Submap> out;
+  out.swap(closed_);
+  return out;
+}
+
+void SubmapBuilder::close_submap(bool lost) {
+  Submap& s = current_;
+  s.closed_by_lost_track = lost;
+  s.end_pose_base = s.frame_poses_base.empty() ? SE3() : s.frame_poses_base.back();
+
+  if (!tracker_->any_alive()) {
+    // The filter broke: its last state is not trusted, so the record keeps the poses up to the
+    // failure and no features or information (the global layer sees an unlinked submap).
+    s.closed_by_lost_track = true;
+    s.sqrt_information = Eigen::MatrixXd(0, 6);
+    closed_.push_back(std::move(s));
+    start_afresh(closed_.back().last_frame + 1);
+    return;
+  }
+  // The export works on a copy: every inverse-depth feature that can be converted becomes XYZ,
+  // the rest are marginalised (deleted), so the record holds points only.
+  std::unique_ptr<Filter> post = filter_->clone();
+  std::vector<long> id_entries;
+  for (const MapEntry& e : post->state().layout.entries)
+    if (e.kind == MapEntryKind::inverse_depth) id_entries.push_back(e.id);
+  std::vector<long> unconvertible;
+  for (long id : id_entries) {
+    FeatureStatus st = post->convert_to_xyz(id, false);
+    if (!st.ok) st = post->convert_to_xyz(id, true);
+    if (!st.ok) unconvertible.push_back(id);
+  }
+  if (!unconvertible.empty()) post->delete_features(unconvertible);
+  std::vector<long> ids;
+  const std::set<long> inherited(inherited_ids_.begin(), inherited_ids_.end());
+  for (const MapEntry& e : post->state().layout.entries) {
+    SubmapFeature f;
+    f.id = e.id;
+    f.position_base = post->state().x.segment<3>(e.offset);
+    f.inherited = inherited.count(e.id) > 0;
+    s.features.push_back(f);
+    ids.push_back(e.id);
+  }
+  s.sqrt_information = export_sqrt_information(*post, ids, &s.null_directions_dropped);
+  null_dropped_total_ += s.null_directions_dropped;
+
+  if (lost) {
+    closed_.push_back(std::move(s));
+    start_afresh(closed_.back().last_frame + 1);
+    return;
+  }
+  FilterState x0;
+  Eigen::MatrixXd P0, prior;
+  std::vector<long> inherit;
+  hand_off(last_matched_, &x0, &P0, &inherit, &prior);
+  s.handoff.mean = x0.x;
+  s.handoff.rotation_reference = x0.R_E;
+  for (const MapEntry& e : x0.layout.entries) {
+    s.handoff.entry_ids.push_back(e.id);
+    s.handoff.entry_kinds.push_back(e.kind == MapEntryKind::xyz ? 0 : 1);
+  }
+  cholesky_upper_semidefinite(P0, &s.handoff.sqrt_covariance);
+  const long prev = s.id, next_first = s.last_frame + 1;
+  closed_.push_back(std::move(s));
+  if (!open_submap(next_first, prev, x0, P0, inherit, prior)) {
+    // The hand-off covariance was refused (numerically indefinite): an event, not a crash.
+    ++handoff_failures_;
+    closed_.back().closed_by_lost_track = true;
+    start_afresh(next_first);
+  }
+}
+
+FilterState SubmapBuilder::resting_start(Eigen::MatrixXd* P0) const {
+  FilterState x0;
+  x0.x.setZero(kCameraDim);
+  P0->setZero(kCameraDim, kCameraDim);
+  P0->block<3, 3>(kCamVel, kCamVel).diagonal().setConstant(options_.start_sigma_vel_mps * options_.start_sigma_vel_mps);
+  P0->block<3, 3>(kCamAngVel, kCamAngVel).diagonal().setConstant(options_.start_sigma_angvel_radps *
+                                                                  options_.start_sigma_angvel_radps);
+  return x0;
+}
+
+void SubmapBuilder::start_afresh(long first_frame) {
+  // A lost track starts again at the next frame: no link, nothing inherited, the camera at rest.
+  Eigen::MatrixXd P0;
+  const FilterState x0 = resting_start(&P0);
+  open_submap(first_frame, -1, x0, P0, {}, Eigen::MatrixXd());
+  fresh_start_ = true;
+  Submap& last = closed_.back();
+  last.handoff = SubmapHandoff();
+  last.handoff.mean = x0.x;
+  cholesky_upper_semidefinite(P0, &last.handoff.sqrt_covariance);
+}
+
+void SubmapBuilder::hand_off(const std::vector<long>& visible, FilterState* x0, Eigen::MatrixXd* P0,
+                             std::vector<long>* inherited_ids, Eigen::MatrixXd* inherited_prior) const {
+  const FilterState& st = filter_->state();
+  const std::map<long, size_t> index = entry_index(st.layout);
+  std::vector<Eigen::Index> cols;
+  std::vector<MapEntry> kept;  // with offsets into the joint vector
+  for (long id : visible) {
+    const auto it = index.find(id);
+    if (it == index.end()) continue;
+    MapEntry e = st.layout.entries[it->second];
+    for (Eigen::Index c : columns_of(e)) cols.push_back(c);
+    e.offset = static_cast<Eigen::Index>(cols.size()) - entry_dim(e.kind);
+    kept.push_back(e);
+  }
+  const Eigen::Index cam = st.layout.camera_offset();
+  const Eigen::Index map_dim = static_cast<Eigen::Index>(cols.size());
+  for (Eigen::Index i = 0; i < kCameraDim; ++i) cols.push_back(cam + i);
+  const Eigen::Index L = map_dim + kCameraDim, out_dim = map_dim + 6;
+  const Eigen::MatrixXd Pj = select(filter_->covariance(), cols);
+  Eigen::VectorXd xj(L);
+  for (Eigen::Index i = 0; i < L; ++i) xj(i) = st.x(cols[static_cast<size_t>(i)]);
+
+  // g maps [entries | r δφ v ω] to [entries in the camera frame | v ω]: an XYZ point X becomes
+  // R_cᵀ(X − r); an inverse-depth point keeps ρ, its anchor moves like a point and its ray
+  // rotates, m' = R_cᵀ m, so the depth information it has gathered survives the hand-off.
+  const auto g = [&](const Eigen::VectorXd& x) {
+    Eigen::VectorXd y(out_dim);
+    const Eigen::Vector3d r = x.segment<3>(map_dim + kCamPos);
+    const Eigen::Matrix3d Rt = (st.R_E * SO3::exp(x.segment<3>(map_dim + kCamRot)).matrix()).transpose();
+    for (const MapEntry& e : kept) {
+      const Eigen::Index o = e.offset;
+      if (e.kind == MapEntryKind::xyz) {
+        y.segment<3>(o) = Rt * (x.segment<3>(o) - r);
+      } else {
+        y.segment<2>(o) = ray_azimuth_elevation(Rt * inverse_depth_ray(x(o), x(o + 1)));
+        y(o + 2) = x(o + 2);
+        y.segment<3>(o + 3) = Rt * (x.segment<3>(o + 3) - r);
+      }
+    }
+    y.segment<3>(map_dim) = x.segment<3>(map_dim + kCamVel);
+    y.segment<3>(map_dim + 3) = x.segment<3>(map_dim + kCamAngVel);
+    return y;
+  };
+  // The unscented transform in the central form, positive semidefinite by construction; the
+  // square root comes from the eigen-decomposition, which tolerates the block's zero directions
+  // (an anchor that still equals the camera position).
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Pj);
+  const Eigen::MatrixXd Sj = es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
+  SigmaScheme central;
+  central.kind = SigmaSchemeKind::central;
+  const SigmaWeights w = sigma_weights(central, static_cast<long>(L));
+  const Eigen::VectorXd y0 = g(xj);
+  Eigen::VectorXd ysum = Eigen::VectorXd::Zero(out_dim);
+  Eigen::MatrixXd Py = Eigen::MatrixXd::Zero(out_dim, out_dim);
+  for (Eigen::Index i = 0; i < L; ++i)
+    for (int sgn = -1; sgn <= 1; sgn += 2) {
+      Eigen::VectorXd yi = g(xj + sgn * w.gamma * Sj.col(i));
+      ysum += yi;
+      yi -= y0;
+      // Azimuths near ±π wrap: the deviation is the short way round.
+      for (const MapEntry& e : kept)
+        if (e.kind == MapEntryKind::inverse_depth) yi(e.offset) = std::remainder(yi(e.offset), 2 * M_PI);
+      Py += w.w_i * yi * yi.transpose();
+    }
+  // The mean about the central point: Σ W_i (y_i − y0) added to y0, so wrapped angles stay put.
+  Eigen::VectorXd ymean = y0;
+  {
+    Eigen::VectorXd dsum = Eigen::VectorXd::Zero(out_dim);
+    for (Eigen::Index i = 0; i < L; ++i)
+      for (int sgn = -1; sgn <= 1; sgn += 2) {
+        Eigen::VectorXd d = g(xj + sgn * w.gamma * Sj.col(i)) - y0;
+        for (const MapEntry& e : kept)
+          if (e.kind == MapEntryKind::inverse_depth) d(e.offset) = std::remainder(d(e.offset), 2 * M_PI);
+        dsum += d;
+      }
+    ymean += w.w_i * dsum;
+  }
+  (void)ysum;
+
+  x0->layout = MapLayout();
+  for (const MapEntry& e : kept) x0->layout.entries.push_back(e);  // offsets match the joint order
+  x0->R_E = Eigen::Matrix3d::Identity();
+  x0->x.setZero(map_dim + kCameraDim);
+  x0->x.head(map_dim) = ymean.head(map_dim);
+  x0->x.segment<6>(map_dim + kCamVel) = ymean.segment<6>(map_dim);
+  P0->setZero(map_dim + kCameraDim, map_dim + kCameraDim);
+  // The camera pose rows stay exactly zero: the base is the camera.
+  P0->topLeftCorner(map_dim, map_dim) = Py.topLeftCorner(map_dim, map_dim);
+  P0->block(0, map_dim + kCamVel, map_dim, 6) = Py.topRightCorner(map_dim, 6);
+  P0->block(map_dim + kCamVel, 0, 6, map_dim) = Py.bottomLeftCorner(6, map_dim);
+  P0->block<6, 6>(map_dim + kCamVel, map_dim + kCamVel) = Py.bottomRightCorner(6, 6);
+  // The prior whose information the export subtracts: the inherited XYZ points only (an
+  // inherited inverse-depth point's prior is in other coordinates than its exported XYZ form,
+  // so it is not subtracted: a small double count on those points, said in the header).
+  inherited_ids->clear();
+  std::vector<Eigen::Index> xyz_rows;
+  for (const MapEntry& e : kept)
+    if (e.kind == MapEntryKind::xyz) {
+      inherited_ids->push_back(e.id);
+      for (Eigen::Index a = 0; a < 3; ++a) xyz_rows.push_back(e.offset + a);
+    }
+  *inherited_prior = select(Py, xyz_rows);
+}
+
+Eigen::MatrixXd SubmapBuilder::export_sqrt_information(const Filter& post, const std::vector<long>& ids,
+                                                       long* dropped) const {
+  const FilterState& st = post.state();
+  const std::map<long, size_t> index = entry_index(st.layout);
+  std::vector<Eigen::Index> cols;
+  for (long id : ids)
+    for (Eigen::Index c : columns_of(st.layout.entries[index.at(id)])) cols.push_back(c);
+  const Eigen::Index cam = st.layout.camera_offset();
+  for (Eigen::Index i = 0; i < 6; ++i) cols.push_back(cam + i);  // r, δφ; velocities marginalised
+  const Eigen::Index n = static_cast<Eigen::Index>(cols.size());
+  const Eigen::MatrixXd P = select(post.covariance(), cols);
+
+  // Posterior information through the eigen-decomposition (P can be near singular).
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ep(P);
+  const double pmax = ep.eigenvalues().cwiseAbs().maxCoeff();
+  Eigen::VectorXd inv = Eigen::VectorXd::Zero(n);
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (ep.eigenvalues()(i) > 1e-14 * pmax) inv(i) = 1.0 / ep.eigenvalues()(i);
+  Eigen::MatrixXd Lambda = ep.eigenvectors() * inv.asDiagonal() * ep.eigenvectors().transpose();
+
+  // Minus the prior on the inherited features still present: the marginal of the hand-off prior.
+  std::vector<Eigen::Index> pos_in_export, pos_in_prior;
+  for (size_t k = 0; k < ids.size(); ++k) {
+    const auto it = std::find(inherited_ids_.begin(), inherited_ids_.end(), ids[k]);
+    if (it == inherited_ids_.end()) continue;
+    const Eigen::Index j = static_cast<Eigen::Index>(it - inherited_ids_.begin());
+    for (int a = 0; a < 3; ++a) {
+      pos_in_export.push_back(3 * static_cast<Eigen::Index>(k) + a);
+      pos_in_prior.push_back(3 * j + a);
+    }
+  }
+  if (!pos_in_prior.empty()) {
+    const Eigen::MatrixXd P0 = select(inherited_prior_, pos_in_prior);
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e0(P0);
+    const double m0 = e0.eigenvalues().cwiseAbs().maxCoeff();
+    Eigen::VectorXd inv0 = Eigen::VectorXd::Zero(P0.rows());
+    for (Eigen::Index i = 0; i < P0.rows(); ++i)
+      if (e0.eigenvalues()(i) > 1e-14 * m0) inv0(i) = 1.0 / e0.eigenvalues()(i);
+    const Eigen::MatrixXd L0 = e0.eigenvectors() * inv0.asDiagonal() * e0.eigenvectors().transpose();
+    for (size_t a = 0; a < pos_in_export.size(); ++a)
+      for (size_t b = 0; b < pos_in_export.size(); ++b)
+        Lambda(pos_in_export[a], pos_in_export[b]) -= L0(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b));
+  }
+
+  // Rank-revealing square root: R = D^½ Vᵀ over the kept directions, then QR to upper form.
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> el(0.5 * (Lambda + Lambda.transpose()));
+  const double lmax = std::max(el.eigenvalues().maxCoeff(), 0.0);
+  std::vector<Eigen::Index> keep;
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (el.eigenvalues()(i) > options_.export_relative_eigen_floor * lmax) keep.push_back(i);
+  *dropped = n - static_cast<Eigen::Index>(keep.size());
+  Eigen::MatrixXd Rt(static_cast<Eigen::Index>(keep.size()), n);
+  for (size_t k = 0; k < keep.size(); ++k)
+    Rt.row(static_cast<Eigen::Index>(k)) = std::sqrt(el.eigenvalues()(keep[k])) * el.eigenvectors().col(keep[k]).transpose();
+  if (Rt.rows() == 0) return Eigen::MatrixXd(0, n);
+  Eigen::HouseholderQR<Eigen::MatrixXd> qr(Rt);
+  Eigen::MatrixXd R = qr.matrixQR().topRows(std::min(Rt.rows(), n)).triangularView<Eigen::Upper>();
+  return R;
+}
+
+}  // namespace srslam

@@ -1,0 +1,113 @@
+#pragma once
+// The submap builder: one SRUKF tracking in the frame of its submap's base, closing the
+// submap when its state would pass the bound or the track is lost, and handing off to the
+// next one (ARCHITECTURE.md, "Hand-off"; Piniés & Tardós 2008).
+//
+// Hand-off. The new base is the current camera pose, so in the new submap the camera starts
+// at the identity with zero uncertainty. It inherits the velocities and the visible XYZ
+// features, re-expressed in the new base by an unscented change of frame over [features |
+// camera]: X' = R_cᵀ(X − r_c) with (R_c, r_c) the uncertain camera, so their covariance carries
+// the camera's uncertainty. Inverse-depth features are not inherited; the map manager starts
+// them again, under the same ids, in the new submap.
+//
+// Not counting the shared information twice (ALGORITHM.md §9). A closed submap exports the
+// information its own measurements added: Λ_lik = Λ_post − Λ_prior, where Λ_post is the
+// posterior information of [features (XYZ) | end pose (r, δφ)] (the velocities marginalised)
+// and Λ_prior the information the submap was given at its start on the inherited features
+// (the marginal of the hand-off prior over those still present at the close). Λ_lik is only
+// semidefinite, and prior and posterior are linearised at different points, so its symmetric
+// eigen-decomposition keeps the directions above a relative threshold and counts the rest.
+// The velocity prior is not subtracted: the velocities are marginalised before the export, and
+// the information they passed to the pose is left in it (a small double count, said here).
+#include <Eigen/Core>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "common/submap.hpp"
+#include "local/tracker.hpp"
+
+namespace srslam {
+
+struct SubmapBuilderOptions {
+  std::string filter = "srukf";
+  FilterOptions filter_options;
+  TrackerOptions tracker;
+  int max_features = 60;               // the submap closes when its state reaches this many
+  bool single_map = false;             // no bound: one submap for the whole run (comparison)
+  int lost_after_untracked_frames = 10;  // consecutive untracked frames that end a submap
+  // Velocity prior of a submap that inherits nothing: a walking camera may already move at up
+  // to a few m/s (measured on the loops: 0.5 m/s let a start at 1 m/s settle at the wrong scale).
+  double start_sigma_vel_mps = 2.0;
+  double start_sigma_angvel_radps = 2.0;
+  double export_relative_eigen_floor = 1e-10;  // Λ_lik directions below this × λ_max are dropped
+};
+
+struct BuilderFrameReport {
+  TrackerFrameReport tracker;
+  bool closed = false;  // a submap was closed after this frame (see take_closed())
+  long numerical_recoveries = 0;  // in this frame
+};
+
+class SubmapBuilder {
+ public:
+  SubmapBuilder(const PinholeRadTanCamera& camera, const SubmapBuilderOptions& options);
+
+  // Starts the first submap at `frame`: the camera at its base with the given velocities, and
+  // the known reference points (in the first base's frame) that fix gauge and scale, if any.
+  // Then call process() for that frame, and every later one.
+  void start(long frame, double timestamp_s, const Eigen::Vector3d& velocity_mps,
+             const Eigen::Vector3d& angular_velocity_radps, std::vector<KnownPoint> known_points);
+
+  // One frame: observations by id and the candidates for new features.
+  BuilderFrameReport process(long frame, double timestamp_s, const FrameObservations& seen,
+                             const std::vector<FeatureCandidate>& candidates);
+
+  // Closes the current submap now (end of the run).
+  void finish();
+
+  // Submaps closed since the last call, in order.
+  std::vector<Submap> take_closed();
+
+  long current_submap_id() const { return submap_id_; }
+  Eigen::Index state_dim() const { return filter_->state().x.size(); }
+  long max_state_dim() const { return max_state_dim_; }
+  long numerical_recoveries() const { return recoveries_total_; }
+  long null_directions_dropped() const { return null_dropped_total_; }
+  long handoff_failures() const { return handoff_failures_; }
+  // The camera pose of the last processed frame in the current base.
+  SE3 current_pose_base() const;
+
+ private:
+  // false when the filter refuses the start covariance (then nothing changed but the id).
+  bool open_submap(long first_frame, long previous_id, const FilterState& x0, const Eigen::MatrixXd& P0,
+                   std::vector<long> inherited_ids, const Eigen::MatrixXd& inherited_prior);
+  FilterState resting_start(Eigen::MatrixXd* P0) const;
+  void start_afresh(long first_frame);
+  void close_submap(bool lost);
+  Eigen::MatrixXd export_sqrt_information(const Filter& posterior, const std::vector<long>& feature_ids,
+                                          long* dropped) const;
+  // The next submap's start from the current filter: state and covariance in the new base.
+  void hand_off(const std::vector<long>& visible, FilterState* x0, Eigen::MatrixXd* P0,
+                std::vector<long>* inherited_ids, Eigen::MatrixXd* inherited_prior) const;
+
+  const PinholeRadTanCamera& camera_;
+  SubmapBuilderOptions options_;
+  std::unique_ptr<Filter> filter_;
+  std::unique_ptr<Tracker> tracker_;
+  std::vector<KnownPoint> known_;
+
+  long submap_id_ = -1, next_id_ = 0;
+  Submap current_;
+  std::vector<long> inherited_ids_;
+  Eigen::MatrixXd inherited_prior_;  // covariance of the inherited features at the start (3 each)
+  std::vector<long> last_matched_;
+  int untracked_run_ = 0;
+  bool fresh_start_ = true;
+  double last_timestamp_s_ = 0;
+  std::vector<Submap> closed_;
+  long handoff_failures_ = 0;
+  long max_state_dim_ = 0, recoveries_total_ = 0, recoveries_seen_ = 0, null_dropped_total_ = 0;
+};
+
+}  // namespace srslam

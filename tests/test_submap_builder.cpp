@@ -1,0 +1,158 @@
+// The submap builder against the rules it implements: the bound closes submaps, frames and
+// links chain without gaps, the hand-off re-expresses the visible features in the new base
+// (checked against the mean transformed directly), the export is an upper factor over
+// [features | end pose], and a lost track starts an unlinked submap.
+#include <gtest/gtest.h>
+
+#include <map>
+#include <set>
+
+#include "datasets/synthetic_world.hpp"
+#include "local/submap_builder.hpp"
+
+namespace srslam {
+namespace {
+
+struct BuiltRun {
+  std::vector<Submap> submaps;
+  long tracked = 0;
+};
+
+// Feeds a synthetic dataset to a builder; `blank` frames get no observations.
+BuiltRun build(const Dataset& data, SubmapBuilderOptions o, const std::set<long>& blank = {}) {
+  o.filter_options.sigma_pixel_px = 0.5;
+  const PinholeRadTanCamera camera(data.calibration);
+  SubmapBuilder b(camera, o);
+  const StampedPose& g0 = data.groundtruth[0];
+  const SE3 T_W_B0(SO3(g0.orientation.toRotationMatrix()), g0.position);
+  std::vector<KnownPoint> known;
+  std::set<long> known_ids;
+  for (const Landmark& k : data.known_points) {
+    known.push_back({k.id, T_W_B0.inverse() * k.position});
+    known_ids.insert(k.id);
+  }
+  b.start(0, g0.timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), known);
+  BuiltRun run;
+  for (long f = 0; f < static_cast<long>(data.groundtruth.size()); ++f) {
+    FrameObservations seen;
+    std::vector<FeatureCandidate> cand;
+    if (!blank.count(f)) {
+      const auto [lo, hi] = data.observations_of_frame(f);
+      for (size_t i = lo; i < hi; ++i) {
+        seen[data.observations[i].landmark_id] = data.observations[i].uv;
+        if (!known_ids.count(data.observations[i].landmark_id))
+          cand.push_back({data.observations[i].landmark_id, data.observations[i].uv});
+      }
+    }
+    run.tracked += b.process(f, data.groundtruth[static_cast<size_t>(f)].timestamp_s, seen, cand).tracker.tracked;
+    for (Submap& s : b.take_closed()) run.submaps.push_back(std::move(s));
+  }
+  b.finish();
+  for (Submap& s : b.take_closed()) run.submaps.push_back(std::move(s));
+  return run;
+}
+
+Dataset loop_data(long frames, uint64_t seed) {
+  SyntheticOptions so;
+  so.frames = frames;
+  so.seed = seed;
+  return simulate_scenario("loop", so);
+}
+
+TEST(SubmapBuilder, BoundClosesSubmapsThatChainWithoutGaps) {
+  const Dataset data = loop_data(700, 2);
+  SubmapBuilderOptions o;
+  o.max_features = 40;
+  const BuiltRun run = build(data, o);
+  ASSERT_GE(run.submaps.size(), 3u);
+  EXPECT_GE(run.tracked, 690);
+  for (size_t k = 0; k < run.submaps.size(); ++k) {
+    const Submap& s = run.submaps[k];
+    SCOPED_TRACE(k);
+    EXPECT_EQ(s.id, static_cast<long>(k));
+    EXPECT_EQ(s.previous_id, static_cast<long>(k) - 1);
+    EXPECT_FALSE(s.closed_by_lost_track);
+    EXPECT_EQ(static_cast<long>(s.frame_poses_base.size()), s.last_frame - s.first_frame + 1);
+    EXPECT_EQ(s.frame_timestamps_s.size(), s.frame_poses_base.size());
+    if (k > 0) {
+      EXPECT_EQ(s.first_frame, run.submaps[k - 1].last_frame + 1);
+    }
+    // The end pose is the last frame's pose: the next submap's base.
+    EXPECT_TRUE(s.end_pose_base.matrix().isApprox(s.frame_poses_base.back().matrix(), 0.0));
+    // The state bound (checked on the exported points, which are at most the state's features).
+    EXPECT_LE(static_cast<int>(s.features.size()), o.max_features + o.tracker.map.max_new_per_frame);
+    // The export: upper triangular over [features | end pose], finite, no more rows than columns.
+    const Eigen::MatrixXd& R = s.sqrt_information;
+    EXPECT_EQ(R.cols(), 3 * static_cast<Eigen::Index>(s.features.size()) + 6);
+    EXPECT_LE(R.rows(), R.cols());
+    EXPECT_TRUE(R.allFinite());
+    for (Eigen::Index i = 0; i < R.rows(); ++i)
+      for (Eigen::Index j = 0; j < std::min(i, R.cols()); ++j) EXPECT_EQ(R(i, j), 0.0);
+  }
+  EXPECT_EQ(run.submaps.back().last_frame, 699);
+}
+
+TEST(SubmapBuilder, HandOffReexpressesTheVisibleFeaturesInTheNewBase) {
+  const Dataset data = loop_data(500, 4);
+  SubmapBuilderOptions o;
+  o.max_features = 40;
+  const BuiltRun run = build(data, o);
+  ASSERT_GE(run.submaps.size(), 2u);
+  for (size_t k = 0; k + 1 < run.submaps.size(); ++k) {
+    const Submap& a = run.submaps[k];
+    const Submap& b = run.submaps[k + 1];
+    // The hand-off mean holds the inherited entries in the new base: an XYZ point X of the old
+    // submap sits at R̂ᵀ(X − r̂) there, up to the unscented transform's second-order correction.
+    std::map<long, Eigen::Vector3d> old_points;
+    for (const SubmapFeature& f : a.features) old_points[f.id] = f.position_base;
+    const SE3 base_inv = a.end_pose_base.inverse();
+    long compared = 0;
+    Eigen::Index off = 0;
+    for (size_t e = 0; e < a.handoff.entry_ids.size(); ++e) {
+      const bool xyz = a.handoff.entry_kinds[e] == 0;
+      const auto it = old_points.find(a.handoff.entry_ids[e]);
+      if (xyz && it != old_points.end()) {
+        const Eigen::Vector3d expect = base_inv * it->second;
+        EXPECT_LT((a.handoff.mean.segment<3>(off) - expect).norm(), 1e-2 * (1.0 + expect.norm()))
+            << "feature " << a.handoff.entry_ids[e];
+        ++compared;
+      }
+      off += xyz ? 3 : 6;
+    }
+    EXPECT_GT(compared, 0);
+    // The camera starts at its base exactly; the inherited features keep their ids.
+    EXPECT_EQ(a.handoff.mean.size(), off + 12);
+    EXPECT_EQ(a.handoff.mean.segment<6>(off).norm(), 0.0);
+    std::set<long> inherited;
+    for (const SubmapFeature& f : b.features)
+      if (f.inherited) inherited.insert(f.id);
+    for (long id : inherited)
+      EXPECT_NE(std::find(a.handoff.entry_ids.begin(), a.handoff.entry_ids.end(), id), a.handoff.entry_ids.end());
+  }
+}
+
+TEST(SubmapBuilder, LostTrackStartsAnUnlinkedSubmap) {
+  const Dataset data = loop_data(300, 5);
+  std::set<long> blank;
+  for (long f = 120; f < 150; ++f) blank.insert(f);  // 30 dropped frames
+  const BuiltRun run = build(data, SubmapBuilderOptions(), blank);
+  bool lost = false, unlinked_after = false;
+  for (size_t k = 0; k < run.submaps.size(); ++k) {
+    if (run.submaps[k].closed_by_lost_track) {
+      lost = true;
+      if (k + 1 < run.submaps.size()) unlinked_after = run.submaps[k + 1].previous_id == -1;
+    }
+  }
+  EXPECT_TRUE(lost);
+  EXPECT_TRUE(unlinked_after);
+  // Every frame is still covered once, in order.
+  long next = 0;
+  for (const Submap& s : run.submaps) {
+    EXPECT_EQ(s.first_frame, next);
+    next = s.last_frame + 1;
+  }
+  EXPECT_EQ(next, 300);
+}
+
+}  // namespace
+}  // namespace srslam
