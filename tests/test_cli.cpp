@@ -182,6 +182,37 @@ TEST_F(Cli, EvalNoSharedTimestamps) {
   expect_failure_naming({"eval", "--gt", d + "/groundtruth.txt", "--est", est}, {"timestamp"});
 }
 
+TEST_F(Cli, RunMissingInput) {
+  const std::string missing = path("no_such_dataset");
+  expect_failure_naming({"run", "--input", missing, "--out", path("out")}, {missing});
+}
+
+TEST_F(Cli, RunConfigWithUnknownKey) {
+  const std::string d = simulate("d");
+  const std::string cfg = path("bad.yaml");
+  std::ofstream(cfg) << "%YAML:1.0\n---\nsubmap_max_featurez: 40\n";
+  expect_failure_naming({"run", "--input", d, "--out", path("out"), "--config", cfg}, {cfg, "submap_max_featurez"});
+}
+
+TEST_F(Cli, RunConfigWithBadValue) {
+  const std::string d = simulate("d");
+  const std::string cfg = path("bad.yaml");
+  std::ofstream(cfg) << "%YAML:1.0\n---\nfilter: kalman\n";
+  expect_failure_naming({"run", "--input", d, "--out", path("out"), "--config", cfg}, {cfg, "filter", "kalman"});
+}
+
+TEST_F(Cli, RunWritesEveryOutputAndACompleteSummary) {
+  const std::string d = simulate("d");
+  const RunResult r = run({"run", "--input", d, "--out", path("out"), "--deterministic"});
+  ASSERT_TRUE(r.exited);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err, "");  // no progress bar when stderr is not a terminal
+  for (const char* f : {"trajectory.txt", "trajectory_open_loop.txt", "map.ply", "summary.json", "trajectory_top.png",
+                        "frame_time.png", "submaps/submap_000000.bin"})
+    EXPECT_TRUE(std::filesystem::exists(path("out") + "/" + f)) << f;
+  EXPECT_NE(slurp(path("out") + "/summary.json").find("\"completed\": true"), std::string::npos);
+}
+
 TEST_F(Cli, SimulateThenEvalAgainstItself) {
   const std::string d = simulate("d");
   for (const char* file : {"calib.yaml", "groundtruth.txt", "observations.txt", "landmarks.txt"})

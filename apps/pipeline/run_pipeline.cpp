@@ -271,11 +271,16 @@ int run_slam(const RunOptions& o) {
   summary["deterministic"] = o.deterministic;
   summary["loop_closure"] = !o.no_loop_closure;
   summary["joining"] = "not run: the trajectory and map come from the Sim(3) pose graph";
-  if (!gt.empty()) {
-    summary["ate"] = metrics_to_json(evaluate_trajectory(gt, est, {}));
-    summary["ate_open_loop"] = metrics_to_json(evaluate_trajectory(gt, open_loop, {}));
+  if (!gt.empty() && frames > 0) {
+    // Only the part of the truth the run covered (--max-frames), so the path length is ours.
+    const double t_end = data.groundtruth[static_cast<size_t>(frames - 1)].timestamp_s + 1e-6;
+    Trajectory covered;
+    for (const StampedPose& p : gt)
+      if (p.timestamp_s <= t_end) covered.push_back(p);
+    summary["ate"] = metrics_to_json(evaluate_trajectory(covered, est, {}));
+    summary["ate_open_loop"] = metrics_to_json(evaluate_trajectory(covered, open_loop, {}));
   }
-  write_plots(out, gt, est, open_loop, base_positions, loop_segments, frame_ms);
+  write_plots(out, est.empty() ? Trajectory() : gt, est, open_loop, base_positions, loop_segments, frame_ms);
   const double wall_s = std::chrono::duration<double>(Clock::now() - t_start).count();
   summary["fps"] = wall_s > 0 ? frames / wall_s : 0.0;
   summary["wall_s"] = wall_s;
