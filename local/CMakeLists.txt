@@ -19,5 +19,6 @@ add_library(srslam_local
   lockstep.cpp
   tracker.cpp
   submap_builder.cpp
+  active_search.cpp
 )
 target_link_libraries(srslam_local PUBLIC srslam_common OpenMP::OpenMP_CXX)
