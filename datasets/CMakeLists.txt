@@ -1,5 +1,11 @@
 add_library(srslam_datasets
   dataset_io.cpp
+  euroc_source.cpp
+  frame_source.cpp
+  image_folder_source.cpp
+  image_sequence_source.cpp
+  tum_source.cpp
+  video_source.cpp
   synthetic_paths.cpp
   synthetic_world.cpp
   visibility.cpp
