@@ -288,32 +288,19 @@ void SubmapBuilder::hand_off(const std::vector<long>& visible, FilterState* x0, 
   central.kind = SigmaSchemeKind::central;
   const SigmaWeights w = sigma_weights(central, static_cast<long>(L));
   const Eigen::VectorXd y0 = g(xj);
-  Eigen::VectorXd ysum = Eigen::VectorXd::Zero(out_dim);
+  // One pass: each sigma point's deviation from the central point feeds both the covariance
+  // and the mean (taken about y0, so azimuths that wrap at ±π stay put).
+  Eigen::VectorXd dsum = Eigen::VectorXd::Zero(out_dim);
   Eigen::MatrixXd Py = Eigen::MatrixXd::Zero(out_dim, out_dim);
   for (Eigen::Index i = 0; i < L; ++i)
     for (int sgn = -1; sgn <= 1; sgn += 2) {
-      Eigen::VectorXd yi = g(xj + sgn * w.gamma * Sj.col(i));
-      ysum += yi;
-      yi -= y0;
-      // Azimuths near ±π wrap: the deviation is the short way round.
+      Eigen::VectorXd d = g(xj + sgn * w.gamma * Sj.col(i)) - y0;
       for (const MapEntry& e : kept)
-        if (e.kind == MapEntryKind::inverse_depth) yi(e.offset) = std::remainder(yi(e.offset), 2 * M_PI);
-      Py += w.w_i * yi * yi.transpose();
+        if (e.kind == MapEntryKind::inverse_depth) d(e.offset) = std::remainder(d(e.offset), 2 * M_PI);
+      dsum += d;
+      Py += w.w_i * d * d.transpose();
     }
-  // The mean about the central point: Σ W_i (y_i − y0) added to y0, so wrapped angles stay put.
-  Eigen::VectorXd ymean = y0;
-  {
-    Eigen::VectorXd dsum = Eigen::VectorXd::Zero(out_dim);
-    for (Eigen::Index i = 0; i < L; ++i)
-      for (int sgn = -1; sgn <= 1; sgn += 2) {
-        Eigen::VectorXd d = g(xj + sgn * w.gamma * Sj.col(i)) - y0;
-        for (const MapEntry& e : kept)
-          if (e.kind == MapEntryKind::inverse_depth) d(e.offset) = std::remainder(d(e.offset), 2 * M_PI);
-        dsum += d;
-      }
-    ymean += w.w_i * dsum;
-  }
-  (void)ysum;
+  const Eigen::VectorXd ymean = y0 + w.w_i * dsum;
 
   x0->layout = MapLayout();
   for (const MapEntry& e : kept) x0->layout.entries.push_back(e);  // offsets match the joint order
