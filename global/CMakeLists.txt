@@ -6,5 +6,6 @@ add_library(srslam_global
   edge_information.cpp
   global_mapper.cpp
   trajectory_assembly.cpp
+  submap_joining.cpp
 )
 target_link_libraries(srslam_global PUBLIC srslam_common Ceres::ceres)

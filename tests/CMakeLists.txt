@@ -47,3 +47,4 @@ target_link_libraries(test_run_regression PRIVATE srslam_apps GTest::gtest GTest
 gtest_discover_tests(test_run_regression DISCOVERY_TIMEOUT 60 PROPERTIES LABELS regression TIMEOUT 900)
 srslam_test(test_active_search)
 srslam_test(test_frame_source)
+srslam_test(test_submap_joining)
