@@ -2,8 +2,6 @@
 // on stderr and a non-zero exit.
 #include <CLI/CLI.hpp>
 #include <Eigen/Core>
-#include <malloc.h>
-#include <xmmintrin.h>
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -11,6 +9,7 @@
 
 #include "apps/commands/commands.hpp"
 #include "common/error.hpp"
+#include "common/numeric_runtime.hpp"
 
 namespace {
 
@@ -41,16 +40,7 @@ std::string parse_error_text(const CLI::App& app, const CLI::ParseError& e) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  // Parallelism lives at the sigma-point level (OpenMP); Eigen's own GEMM threading would
-  // compete with it and measured slower here (ARCHITECTURE.md, build notes).
-  Eigen::setNbThreads(1);
-  // Flush denormals to zero: the factor's far off-diagonal entries decay through the
-  // subnormal range in the first frames, where each operation on them costs ~100 cycles.
-  _mm_setcsr(_mm_getcsr() | 0x8040);
-  // The filters' temporaries are a few hundred kB to a few MB, allocated and freed every
-  // frame; served by mmap they would be page-faulted and zeroed anew each time.
-  mallopt(M_MMAP_THRESHOLD, 64 << 20);
-  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  srslam::configure_numeric_runtime();
   CLI::App app{"srslam: hierarchical submap monocular SLAM with a square-root UKF"};
   app.require_subcommand(1);
   srslam::add_simulate_command(app);

@@ -151,6 +151,31 @@ Index cholesky_columns_in_place(Eigen::Ref<MatrixXd> P) {
   return -1;
 }
 
+// The block pass works on b×M and M×M matrices (b = 32, M = 24 at the paper's sizes), where
+// Eigen's blocked TRSM and TRMM and the LLT of an Upper view spend more on packing, dispatch
+// and strided access than on arithmetic (a third of the whole downdate's instructions were
+// in this pass). Here the two triangular solves are column axpys on b-long contiguous
+// columns, the products plain GEMMs and the M×M factor a column-major (Lower) LLT: measured
+// at n = 400, M = 24, one thread, the whole downdate went from 0.37 to 0.32 ms.
+
+// W ← W F⁻¹ for upper F (solving X F = W), right-looking: column k is final once the columns
+// before it have been eliminated from it.
+void solve_upper_from_the_right(const MatrixXd& F, Eigen::Ref<MatrixXd> W) {
+  const Index m = F.rows();
+  for (Index k = 0; k < m; ++k) {
+    W.col(k) *= 1.0 / F(k, k);
+    for (Index j = k + 1; j < m; ++j) W.col(j) -= F(k, j) * W.col(k);
+  }
+}
+
+// W ← W F⁻ᵀ for upper F (solving X Fᵀ = W), the same from the last column back.
+void solve_upper_transposed_from_the_right(const MatrixXd& F, Eigen::Ref<MatrixXd> W) {
+  for (Index k = F.rows() - 1; k >= 0; --k) {
+    W.col(k) *= 1.0 / F(k, k);
+    for (Index i = 0; i < k; ++i) W.col(i) -= F(i, k) * W.col(k);
+  }
+}
+
 // The generators by row blocks, as the backward pass uses them: block B holds T_BB (upper,
 // in rows B of `T_blocks`, columns [0, |B|)) and Z_B (rows B of `Z`), T_Bi = Z_B a_iᵀ for i
 // after B. With W = A_B F⁻¹ the Schur complement of I − AAᵀ on the rows from j0 on is
@@ -164,8 +189,9 @@ FactorStatus block_gram_generators(const MatrixXd& A, Index b, MatrixXd* T_block
   const Index m = A.cols();
   T_blocks->resize(n, b);
   Z->resize(n, m);
-  MatrixXd F = MatrixXd::Identity(m, m);  // upper, FᵀF = I − Σ_{i<j0} a_iᵀa_i
+  MatrixXd F = MatrixXd::Identity(m, m);  // upper with zeros below, FᵀF = I − Σ_{i<j0} a_iᵀa_i
   MatrixXd W(b, m);
+  MatrixXd V(b, m);
   MatrixXd stacked(b + m, b);
   MatrixXd C(m, m);
   MatrixXd F_next(m, m);
@@ -175,14 +201,16 @@ FactorStatus block_gram_generators(const MatrixXd& A, Index b, MatrixXd* T_block
     const Index j1 = j0 + rows;
     auto W_B = W.topRows(rows);
     W_B = A.middleRows(j0, rows);
-    F.triangularView<Eigen::Upper>().solveInPlace<Eigen::OnTheRight>(W_B);  // W = A_B F⁻¹
+    solve_upper_from_the_right(F, W_B);  // W = A_B F⁻¹
     auto P = stacked.topLeftCorner(rows + m, rows);
     auto P_BB = P.topRows(rows);
     auto P_XB = P.bottomRows(m);
-    P_BB.setIdentity();
-    P_BB.selfadjointView<Eigen::Lower>().rankUpdate(W_B, -1.0);  // I − WWᵀ, lower triangle
-    P_XB = -W_B.transpose();
-    F.triangularView<Eigen::Upper>().solveInPlace(P_XB);  // −F⁻¹Wᵀ
+    P_BB.noalias() = -W_B * W_B.transpose();  // I − WWᵀ (only the lower triangle is read)
+    P_BB.diagonal().array() += 1.0;
+    auto V_B = V.topRows(rows);
+    V_B = -W_B;
+    solve_upper_transposed_from_the_right(F, V_B);  // (−F⁻¹Wᵀ)ᵀ = −W F⁻ᵀ
+    P_XB = V_B.transpose();
     const Index failed = cholesky_columns_in_place(P);
     if (failed >= 0) return FactorStatus::failure(j0 + failed);
     T_blocks->block(j0, 0, rows, rows) = P_BB.triangularView<Eigen::Lower>().transpose();
@@ -190,12 +218,14 @@ FactorStatus block_gram_generators(const MatrixXd& A, Index b, MatrixXd* T_block
     if (j1 < n) {
       // I − WᵀW is definite iff I − WWᵀ is, to rounding: if this factor fails anyway, the
       // pivots of the next block would be ≤ 0 too, so the failure is reported at row j1.
-      C.setIdentity();
-      C.selfadjointView<Eigen::Upper>().rankUpdate(W_B.transpose(), -1.0);
-      Eigen::LLT<Eigen::Ref<MatrixXd>, Eigen::Upper> llt(C);
+      C.noalias() = -W_B.transpose() * W_B;
+      C.diagonal().array() += 1.0;
+      Eigen::LLT<Eigen::Ref<MatrixXd>, Eigen::Lower> llt(C);
       if (llt.info() != Eigen::Success || !C.allFinite()) return FactorStatus::failure(j1);
-      F_next.noalias() = C.triangularView<Eigen::Upper>() * F;
-      F = F_next.triangularView<Eigen::Upper>();
+      // Both factors upper with zeros below, so the product is upper with exact zeros below.
+      C.triangularView<Eigen::StrictlyUpper>().setZero();
+      F_next.noalias() = C.transpose() * F;
+      F.swap(F_next);
     }
     j0 = j1;
   }
@@ -214,11 +244,14 @@ FactorStatus downdate_rank_m_sequential(Eigen::Ref<Eigen::MatrixXd> S, Eigen::Ma
 }
 
 FactorStatus downdate_rank_m_blocked(Eigen::Ref<Eigen::MatrixXd> S, const Eigen::MatrixXd& A,
-                                     Eigen::Index block_rows, DowndateGenerators generators) {
+                                     Eigen::Index block_rows, DowndateGenerators generators, MatrixXd* prior_AtS) {
   check_shapes("downdate_rank_m_blocked", S, A.rows());
   const Index n = S.rows();
   const Index m = A.cols();
-  if (m == 0 || n == 0) return FactorStatus::success();
+  if (m == 0 || n == 0) {
+    if (prior_AtS) *prior_AtS = A.transpose() * S.triangularView<Eigen::Upper>();
+    return FactorStatus::success();
+  }
   const Index b = std::max<Index>(1, std::min(block_rows, n));
 
   // Both passes fail before S is touched. The block pass's partition, [0, n mod b) then b rows
@@ -264,6 +297,8 @@ FactorStatus downdate_rank_m_blocked(Eigen::Ref<Eigen::MatrixXd> S, const Eigen:
     S_B.leftCols(rows).triangularView<Eigen::StrictlyLower>().setZero();
     j1 = j0;
   }
+  // After the last block G has summed a_iᵀS_i over every row: it is AᵀS of the old factor.
+  if (prior_AtS) *prior_AtS = std::move(G);
   return FactorStatus::success();
 }
 

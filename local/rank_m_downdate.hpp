@@ -40,8 +40,13 @@ FactorStatus downdate_rank_m_sequential(Eigen::Ref<Eigen::MatrixXd> S, Eigen::Ma
 //   O(nM²) in short dependent scalar chains; kept for comparison.
 enum class DowndateGenerators { kRowRotations, kBlockGram };
 
+// The backward pass sums a_iᵀS_i over all rows, so it ends with AᵀS₀ = Uᵀ for the factor S₀
+// before the downdate; with prior_AtS given it is returned there (M×n, untouched on failure).
+// The SRUKF's mean increment S₀ᵀA t = (AᵀS₀)ᵀt is then an M×n product instead of another
+// pass over the n×n factor.
 FactorStatus downdate_rank_m_blocked(Eigen::Ref<Eigen::MatrixXd> S, const Eigen::MatrixXd& A,
                                      Eigen::Index block_rows = 32,
-                                     DowndateGenerators generators = DowndateGenerators::kBlockGram);
+                                     DowndateGenerators generators = DowndateGenerators::kBlockGram,
+                                     Eigen::MatrixXd* prior_AtS = nullptr);
 
 }  // namespace srslam

@@ -47,12 +47,17 @@ bool SrukfFilter::update_state(const MeasurementDeviations& d, const SigmaWeight
   const Eigen::MatrixXd A =
       Sy.triangularView<Eigen::Upper>().solve<Eigen::OnTheRight>((w.gamma * w.w_i) * d.difference);
   const Eigen::VectorXd t = Sy.transpose().triangularView<Eigen::Lower>().solve(innov);
-  // The mean needs the prior factor, so its increment is taken before the downdate.
-  const Eigen::VectorXd dx = S_.transpose().triangularView<Eigen::Lower>() * (A * t);
+  // The mean increment Sᵀ(A t) needs the prior factor: the blocked downdate hands back AᵀS,
+  // which it forms anyway, so dx = (AᵀS)ᵀt costs O(N·M) instead of a pass over S.
+  Eigen::VectorXd dx;
   FactorStatus s;
   if (options_.blocked_update) {
-    s = downdate_rank_m_blocked(S_, A, options_.update_block_rows);  // leaves S_ unchanged on failure
+    Eigen::MatrixXd AtS;
+    s = downdate_rank_m_blocked(S_, A, options_.update_block_rows, DowndateGenerators::kBlockGram,
+                                &AtS);  // leaves S_ unchanged on failure
+    if (s.ok) dx.noalias() = AtS.transpose() * t;
   } else {
+    dx = S_.transpose().triangularView<Eigen::Lower>() * (A * t);
     Eigen::MatrixXd S = S_;
     s = downdate_rank_m_sequential(S, S_.transpose() * A);
     if (s.ok) S_ = std::move(S);

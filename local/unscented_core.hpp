@@ -52,6 +52,12 @@ struct MeasurementDeviations {
 MeasurementDeviations measurement_deviations(const SigmaProjections& p, const std::vector<Eigen::Index>& cols,
                                              const SigmaWeights& w);
 
+// The 2×2 block of P_yy without the pixel noise for one target, Wi·Σ(ζ±i − ref)(ζ±i − ref)ᵀ
+// + W0·(ζ0 − ȳ)(ζ0 − ȳ)ᵀ, and its ȳ: what measurement_deviations gives for the target's two
+// columns, O(N) and without forming the deviations.
+Eigen::Matrix2d target_deviation_covariance(const SigmaProjections& p, size_t target, const SigmaWeights& w,
+                                            Eigen::Vector2d* mean);
+
 // Columns (2 per target) of the chosen targets, in order.
 std::vector<Eigen::Index> measurement_columns(const std::vector<size_t>& targets);
 

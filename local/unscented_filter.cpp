@@ -56,11 +56,10 @@ PredictedMeasurements UnscentedFilter::predict_measurements(const std::vector<Me
     if (!out.predictable[t]) continue;
     // The 2×2 block of P_yy straight from the deviations: O(N) per target, and the same
     // number the factor form would give, since S_yᵀS_y = P_yy.
-    const MeasurementDeviations d = measurement_deviations(projections_, measurement_columns({t}), w);
-    Eigen::Matrix2d Pyy = w.w_i * (d.dev_plus.transpose() * d.dev_plus + d.dev_minus.transpose() * d.dev_minus) +
-                          w.w_cov0 * d.dev_center * d.dev_center.transpose();
+    Eigen::Vector2d mean;
+    Eigen::Matrix2d Pyy = target_deviation_covariance(projections_, t, w, &mean);
     Pyy.diagonal().array() += pixel_variance();
-    out.mean.segment<2>(2 * static_cast<Eigen::Index>(t)) = d.mean;
+    out.mean.segment<2>(2 * static_cast<Eigen::Index>(t)) = mean;
     out.innovation_covariance[t] = Pyy;
     // A negative W0 can make even a 2×2 block indefinite: no search region can be drawn.
     if (!(Pyy.determinant() > 0 && Pyy(0, 0) > 0)) out.predictable[t] = false;

@@ -3,7 +3,7 @@
 // through g (identity except X = T_FO + m/ρ on the entry), with L = N and sums as in the books.
 #include <gtest/gtest.h>
 
-#include <malloc.h>
+#include "common/numeric_runtime.hpp"
 
 #include <cstdio>
 #include <limits>
@@ -304,9 +304,7 @@ TEST(Conversion, FactorFormCostIsQuadratic) {
   // As the srslam binary runs (apps/main.cpp): no GEMM threads, large temporaries off mmap, so
   // that page faults of fresh allocations are not timed as the algorithm (measured: without
   // this, ~30 % of the time is the kernel's page-fault path).
-  Eigen::setNbThreads(1);
-  mallopt(M_MMAP_THRESHOLD, 64 << 20);
-  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  configure_numeric_runtime();
   std::vector<double> ms;
   for (int points : {60, 120}) {
     std::mt19937_64 rng(41);

@@ -4,7 +4,7 @@
 // (EKF form), and the dropped rows and columns of P = SᵀS (deletion).
 #include "tests/feature_lifecycle_oracles.hpp"
 
-#include <malloc.h>
+#include "common/numeric_runtime.hpp"
 
 namespace srslam {
 namespace lifecycle_test {
@@ -419,9 +419,7 @@ TEST(Deletion, UnknownOrRepeatedIdsAreRefusedAndChangeNothing) {
 TEST(Lifecycle, CostScaling) {
   // As the srslam binary runs (apps/main.cpp): no GEMM threads, large temporaries off mmap, so
   // that page faults of fresh allocations are not timed as the algorithm.
-  Eigen::setNbThreads(1);
-  mallopt(M_MMAP_THRESHOLD, 64 << 20);
-  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  configure_numeric_runtime();
   const PinholeRadTanCamera& cam = distorted_camera();
   using Clock = std::chrono::steady_clock;
   const auto ms = [](Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); };
