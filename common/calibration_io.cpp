@@ -260,14 +260,19 @@ CameraIntrinsics read_calibration(const std::string& path) {
     throw InputError(path + ": cannot open calibration file: not a regular file");
   }
   cv::FileStorage storage;
+  bool opened = false;
   try {
-    if (!storage.open(path, cv::FileStorage::READ)) {
-      throw InputError(path + ": cannot open calibration file");
-    }
+    opened = storage.open(path, cv::FileStorage::READ);
   } catch (const cv::Exception& e) {
     throw InputError(path + ": not a valid YAML/XML/JSON calibration file (OpenCV: " + e.err +
                      ")");
+  } catch (const std::exception& e) {
+    // OpenCV's parser lets some damaged input out as a standard exception: std::length_error
+    // for "%YAML:1.0\n :".
+    throw InputError(path + ": not a valid YAML/XML/JSON calibration file (OpenCV: " +
+                     e.what() + ")");
   }
+  if (!opened) throw InputError(path + ": cannot open calibration file");
 
   const cv::FileNode root = storage.root();
   const Fields fields(path, root);

@@ -33,7 +33,8 @@ Trajectory read_tum_trajectory(const std::string& path) {
 
 std::string format_tum_trajectory(const Trajectory& trajectory) {
   std::string out = "# timestamp tx ty tz qx qy qz qw (camera-to-world)\n";
-  char buf[256];
+  // Longest line: %.9f of -DBL_MAX is 320 characters, each %.17g at most 24.
+  char buf[512];
   for (const StampedPose& p : trajectory) {
     const Eigen::Quaterniond& q = p.orientation;
     std::snprintf(buf, sizeof buf, "%.9f %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n", p.timestamp_s,

@@ -88,7 +88,7 @@ void write_dataset(const std::string& dir, const Dataset& d) {
   write_calibration(dir + "/calib.yaml", d.calibration);
   write_tum_trajectory(dir + "/groundtruth.txt", d.groundtruth);
   std::string obs = "# frame_index timestamp landmark_id u v (pixels as seen, distorted; (0,0) = centre of top-left pixel)\n";
-  char buf[160];
+  char buf[1024];  // enough for any finite values: %.9f and %.6f of -DBL_MAX are 320 and 317 characters
   for (const Observation& o : d.observations) {
     std::snprintf(buf, sizeof buf, "%ld %.9f %ld %.6f %.6f\n", o.frame,
                   d.groundtruth[static_cast<size_t>(o.frame)].timestamp_s, o.landmark_id, o.uv.x(), o.uv.y());

@@ -1,12 +1,25 @@
 include(GoogleTest)
 
 # One test executable per module under test; gtest_discover_tests registers each TEST with ctest.
+# Labels: every unit test matches `ctest -L unit`; those labelled unit_sanitize also run under
+# ASan + UBSan (scripts/sanitize, `ctest -L sanitize`, target sanitize_tests). Left out there,
+# because the sanitized build runs about three times slower: the long lockstep-identity runs and
+# the world generator, whose code the shorter filter, feature and dataset tests also reach.
+set(SRSLAM_NOT_SANITIZED test_filter_identity test_filter_lifecycle_identity test_synthetic_world)
+add_custom_target(sanitize_tests)
+add_dependencies(sanitize_tests srslam)  # test_cli runs the executable
 function(srslam_test name)
   add_executable(${name} ${name}.cpp ${ARGN})
   target_link_libraries(${name} PRIVATE srslam_apps GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE SRSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                              SRSLAM_BINARY="$<TARGET_FILE:srslam>")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+  if(name IN_LIST SRSLAM_NOT_SANITIZED)
+    set(label unit)
+  else()
+    set(label unit_sanitize)
+    add_dependencies(sanitize_tests ${name})
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${label})
 endfunction()
 
 srslam_test(test_geometry)

@@ -216,6 +216,30 @@ TEST_F(CalibrationIo, RejectsBadOpenCvCalibration) {
   EXPECT_NE(message.find("'camera_matrix'"), std::string::npos) << message;
 }
 
+// Found by fuzz_calibration: OpenCV allocates rows x cols before it counts the data, so a
+// damaged size asked for 25 GB; a string for rows would have been read as INT_MAX.
+TEST_F(CalibrationIo, MatrixSizeIsCheckedAgainstItsData) {
+  const std::vector<std::pair<std::string, std::string>> sizes = {
+      {"rows: 60000000", "cols: 3"}, {"rows: 100000", "cols: 100000"}, {"rows: \"3\"", "cols: 3"}};
+  for (size_t i = 0; i < sizes.size(); ++i) {
+    const std::string path = write_text("size" + std::to_string(i) + ".yaml",
+        "%YAML:1.0\nimage_width: 640\nimage_height: 480\n"
+        "camera_matrix: !!opencv-matrix\n   " + sizes[i].first + "\n   " + sizes[i].second +
+        "\n   dt: d\n   data: [ 525., 0., 319.5, 0., 525., 239.5, 0., 0., 1. ]\n"
+        "distortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 4\n   dt: d\n"
+        "   data: [ 0., 0., 0., 0. ]\n");
+    const std::string message = input_error_of([&] { read_calibration(path); });
+    EXPECT_NE(message.find(path + ": key 'camera_matrix'"), std::string::npos) << message;
+  }
+}
+
+// Found by fuzz_calibration: OpenCV's parser threw std::length_error, not a cv::Exception.
+TEST_F(CalibrationIo, ParserFailureOutsideOpenCvExceptionsNamesThePath) {
+  const std::string path = write_text("damaged_key.yaml", "%YAML:1.\n d:d\n :");
+  const std::string message = input_error_of([&] { read_calibration(path); });
+  EXPECT_EQ(message.rfind(path + ": ", 0), 0u) << message;
+}
+
 TEST_F(CalibrationIo, RejectsBadOrbSlamValues) {
   struct Case {
     std::string key, replacement;  // empty replacement: drop the key

@@ -123,6 +123,20 @@ TEST_F(Config, MissingFileNamesThePath) {
   EXPECT_NE(e.find(path), std::string::npos) << e;
 }
 
+// Found by fuzz_config: an empty document made keys() throw a cv::Exception, and a damaged
+// key made OpenCV's parser throw std::length_error; neither was an InputError.
+TEST_F(Config, EmptyDocumentGivesDefaults) {
+  ConfigReader c(write("empty.yaml", "%YAML:1.0\n"));
+  EXPECT_EQ(c.get_double("filter.sigma_acc_mps2", 0.5), 0.5);
+  EXPECT_NO_THROW(c.finish());
+}
+
+TEST_F(Config, ParserFailureOutsideOpenCvExceptionsNamesThePath) {
+  const std::string path = write("damaged_key.yaml", "%YAML:1.\n{ :");
+  const std::string e = input_error_of([&] { ConfigReader c(path); });
+  EXPECT_EQ(e.rfind(path + ": ", 0), 0u) << e;
+}
+
 TEST_F(Config, EmptyPathGivesDefaults) {
   ConfigReader c("");
   EXPECT_EQ(c.path(), "");

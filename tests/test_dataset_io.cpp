@@ -166,6 +166,18 @@ TEST_F(DatasetIo, WriteThenReadRoundTrips) {
   EXPECT_EQ(total, d.observations.size());
 }
 
+// Found by fuzz_dataset: a pixel the reader accepts (any finite value) overflowed the writer's
+// line buffer, and the truncated observations.txt did not read back.
+TEST_F(DatasetIo, ExtremeFinitePixelsReadBack) {
+  Dataset d = original_;
+  d.observations.front().uv = Eigen::Vector2d(-1.7976931348623157e308, 2e152);
+  const std::string dir = (root_ / "extreme").string();
+  write_dataset(dir, d);
+  const Dataset back = read_dataset(dir);
+  ASSERT_EQ(back.observations.size(), d.observations.size());
+  EXPECT_EQ(back.observations.front().uv, d.observations.front().uv);  // %.6f is exact for these
+}
+
 TEST_F(DatasetIo, ObservationNanNamesFileAndLine) {
   const std::string e = error_with_observation_field(5, 3, "nan");
   EXPECT_NE(e.find("observations.txt:5"), std::string::npos) << e;

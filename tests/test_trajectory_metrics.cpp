@@ -150,5 +150,24 @@ TEST(TrajectoryIo, RoundTripIsExactAndCommentsAreSkipped) {
   std::filesystem::remove_all(dir);
 }
 
+// Found by fuzz_trajectory: a timestamp the reader accepts (any finite value) overflowed the
+// writer's line buffer, and the truncated line did not read back.
+TEST(TrajectoryIo, ExtremeFiniteValuesReadBack) {
+  Trajectory t(2);
+  t[0].timestamp_s = -1.7976931348623157e308;
+  t[0].position = Eigen::Vector3d(-1.7976931348623157e308, -2.2250738585072014e-308, 0.0);
+  t[1].timestamp_s = 1e301;
+  const std::string dir = std::filesystem::temp_directory_path() / ("srslam_tum_big_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  write_tum_trajectory(dir + "/t.txt", t);
+  const Trajectory back = read_tum_trajectory(dir + "/t.txt");
+  std::filesystem::remove_all(dir);
+  ASSERT_EQ(back.size(), t.size());
+  for (size_t i = 0; i < t.size(); ++i) {
+    EXPECT_EQ(back[i].timestamp_s, t[i].timestamp_s);  // %.9f is exact for these
+    EXPECT_EQ(back[i].position, t[i].position);
+  }
+}
+
 }  // namespace
 }  // namespace srslam
