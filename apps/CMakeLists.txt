@@ -9,6 +9,7 @@ add_library(srslam_apps
   pipeline/global_worker.cpp
   pipeline/progress_bar.cpp
   pipeline/run_pipeline.cpp
+  pipeline/run_manifest.cpp
   experiments/nees_experiment.cpp
   experiments/filter_experiment.cpp
   experiments/bench_world.cpp

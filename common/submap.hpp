@@ -31,6 +31,17 @@ struct SubmapHandoff {
   std::string rng_state;                 // textual std::mt19937_64 state of the run
 };
 
+// The run's counters when this submap closed, summed over it and every submap before it: what
+// summary.json reports, so that a resumed run (srslam run --resume) reports the same totals as
+// an uninterrupted one without re-running the frames.
+struct SubmapRunCounters {
+  long frames_tracked = 0;
+  long numerical_recoveries = 0;
+  long max_state_dim = 0;
+  long handoff_failures = 0;
+  long null_directions_dropped = 0;
+};
+
 // ORB descriptors at the submap's features, when images exist (empty for synthetic data).
 struct SubmapAppearance {
   std::vector<long> feature_ids;         // one per descriptor row
@@ -39,7 +50,7 @@ struct SubmapAppearance {
 };
 
 struct Submap {
-  static constexpr uint32_t kFormatVersion = 1;
+  static constexpr uint32_t kFormatVersion = 2;  // 2: run counters
 
   long id = 0;                   // also the id of its base
   long previous_id = -1;         // odometry link; -1 for the first one or after a lost track
@@ -63,6 +74,7 @@ struct Submap {
   long null_directions_dropped = 0;  // directions removed by the rank-revealing factor
 
   SubmapHandoff handoff;
+  SubmapRunCounters run_counters;
   SubmapAppearance appearance;
 };
 

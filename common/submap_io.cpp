@@ -216,6 +216,11 @@ void write_payload(Writer& w, const Submap& s) {
   w.count(h.rng_state.size());
   w.bytes(h.rng_state.data(), h.rng_state.size());
 
+  const SubmapRunCounters& c = s.run_counters;
+  for (long v : {c.frames_tracked, c.numerical_recoveries, c.max_state_dim, c.handoff_failures,
+                 c.null_directions_dropped})
+    w.i64(v);
+
   const SubmapAppearance& a = s.appearance;
   w.count(a.feature_ids.size());
   for (long id : a.feature_ids) w.i64(id);
@@ -260,6 +265,13 @@ Submap read_payload(Reader& r) {
   r.bytes("handoff.entry_kinds", h.entry_kinds.data(), h.entry_kinds.size());
   h.rng_state.resize(r.count("handoff.rng_state", 1));
   r.bytes("handoff.rng_state", h.rng_state.data(), h.rng_state.size());
+
+  SubmapRunCounters& c = s.run_counters;
+  c.frames_tracked = r.i64("run_counters.frames_tracked");
+  c.numerical_recoveries = r.i64("run_counters.numerical_recoveries");
+  c.max_state_dim = r.i64("run_counters.max_state_dim");
+  c.handoff_failures = r.i64("run_counters.handoff_failures");
+  c.null_directions_dropped = r.i64("run_counters.null_directions_dropped");
 
   SubmapAppearance& a = s.appearance;
   a.feature_ids.resize(r.count("appearance.feature_ids", 8));

@@ -126,6 +126,7 @@ BuilderFrameReport SubmapBuilder::process(long frame, double timestamp_s, const 
   rep.numerical_recoveries = tracker_->recoveries(0) - recoveries_seen_;
   recoveries_seen_ = tracker_->recoveries(0);
   recoveries_total_ += rep.numerical_recoveries;
+  if (rep.tracker.tracked) ++frames_tracked_;
 
   untracked_run_ = rep.tracker.tracked ? 0 : untracked_run_ + 1;
   const bool lost = untracked_run_ >= options_.lost_after_untracked_frames;
@@ -160,6 +161,7 @@ void SubmapBuilder::close_submap(bool lost) {
     s.sqrt_information = Eigen::MatrixXd(0, 6);
     closed_.push_back(std::move(s));
     start_afresh(closed_.back().last_frame + 1);
+    stamp_run_counters(&closed_.back());
     return;
   }
   // The export works on a copy: every inverse-depth feature that can be converted becomes XYZ,
@@ -191,12 +193,12 @@ void SubmapBuilder::close_submap(bool lost) {
   if (lost) {
     closed_.push_back(std::move(s));
     start_afresh(closed_.back().last_frame + 1);
+    stamp_run_counters(&closed_.back());
     return;
   }
   FilterState x0;
-  Eigen::MatrixXd P0, prior;
-  std::vector<long> inherit;
-  hand_off(last_matched_, &x0, &P0, &inherit, &prior);
+  Eigen::MatrixXd P0;
+  hand_off(last_matched_, &x0, &P0);
   s.handoff.mean = x0.x;
   s.handoff.rotation_reference = x0.R_E;
   for (const MapEntry& e : x0.layout.entries) {
@@ -206,12 +208,71 @@ void SubmapBuilder::close_submap(bool lost) {
   cholesky_upper_semidefinite(P0, &s.handoff.sqrt_covariance);
   const long prev = s.id, next_first = s.last_frame + 1;
   closed_.push_back(std::move(s));
-  if (!open_submap(next_first, prev, x0, P0, inherit, prior)) {
+  // The next submap starts from the record, not from x0 and P0, so that a run resumed from the
+  // file (resume_after) starts from the same bits.
+  if (!open_from_handoff(closed_.back().handoff, next_first, prev)) {
     // The hand-off covariance was refused (numerically indefinite): an event, not a crash.
     ++handoff_failures_;
     closed_.back().closed_by_lost_track = true;
     start_afresh(next_first);
   }
+  stamp_run_counters(&closed_.back());
+}
+
+void SubmapBuilder::stamp_run_counters(Submap* s) const {
+  s->run_counters.frames_tracked = frames_tracked_;
+  s->run_counters.numerical_recoveries = recoveries_total_;
+  s->run_counters.max_state_dim = max_state_dim_;
+  s->run_counters.handoff_failures = handoff_failures_;
+  s->run_counters.null_directions_dropped = null_dropped_total_;
+}
+
+bool SubmapBuilder::open_from_handoff(const SubmapHandoff& h, long first_frame, long previous_id) {
+  const Eigen::Index n = h.mean.size();
+  if (h.entry_ids.size() != h.entry_kinds.size() || h.sqrt_covariance.rows() != n || h.sqrt_covariance.cols() != n)
+    return false;
+  FilterState x0;
+  x0.x = h.mean;
+  x0.R_E = h.rotation_reference;
+  std::vector<long> inherited;
+  std::vector<Eigen::Index> xyz_rows;
+  for (size_t k = 0; k < h.entry_ids.size(); ++k) {
+    MapEntry e;
+    e.id = h.entry_ids[k];
+    e.kind = h.entry_kinds[k] == 0 ? MapEntryKind::xyz : MapEntryKind::inverse_depth;
+    e.offset = x0.layout.map_dim();
+    x0.layout.entries.push_back(e);
+    // The prior whose information the export subtracts: the inherited XYZ points only (an
+    // inherited inverse-depth point's prior is in other coordinates than its exported XYZ form,
+    // so it is not subtracted: a small double count on those points, said in the header).
+    if (e.kind == MapEntryKind::xyz) {
+      inherited.push_back(e.id);
+      for (Eigen::Index a = 0; a < 3; ++a) xyz_rows.push_back(e.offset + a);
+    }
+  }
+  if (x0.layout.state_dim() != n) return false;
+  const Eigen::MatrixXd P0 = h.sqrt_covariance.transpose() * h.sqrt_covariance;
+  return open_submap(first_frame, previous_id, x0, P0, inherited, select(P0, xyz_rows));
+}
+
+void SubmapBuilder::resume_after(const Submap& last) {
+  const SubmapRunCounters& c = last.run_counters;
+  frames_tracked_ = c.frames_tracked;
+  recoveries_total_ = c.numerical_recoveries;
+  max_state_dim_ = c.max_state_dim;
+  handoff_failures_ = c.handoff_failures;
+  null_dropped_total_ = c.null_directions_dropped;
+  next_id_ = last.id + 1;
+  const long first = last.last_frame + 1;
+  last_timestamp_s_ = last.frame_timestamps_s.empty() ? 0.0 : last.frame_timestamps_s.back();
+  fresh_start_ = false;
+  if (!last.closed_by_lost_track && open_from_handoff(last.handoff, first, last.id)) return;
+  // Closed by a lost track (or its hand-off was refused, which the record also marks as lost):
+  // the next submap started afresh, at rest.
+  Eigen::MatrixXd P0;
+  const FilterState x0 = resting_start(&P0);
+  open_submap(first, -1, x0, P0, {}, Eigen::MatrixXd());
+  fresh_start_ = true;
 }
 
 FilterState SubmapBuilder::resting_start(Eigen::MatrixXd* P0) const {
@@ -236,8 +297,7 @@ void SubmapBuilder::start_afresh(long first_frame) {
   cholesky_upper_semidefinite(P0, &last.handoff.sqrt_covariance);
 }
 
-void SubmapBuilder::hand_off(const std::vector<long>& visible, FilterState* x0, Eigen::MatrixXd* P0,
-                             std::vector<long>* inherited_ids, Eigen::MatrixXd* inherited_prior) const {
+void SubmapBuilder::hand_off(const std::vector<long>& visible, FilterState* x0, Eigen::MatrixXd* P0) const {
   const FilterState& st = filter_->state();
   const std::map<long, size_t> index = entry_index(st.layout);
   std::vector<Eigen::Index> cols;
@@ -314,17 +374,6 @@ void SubmapBuilder::hand_off(const std::vector<long>& visible, FilterState* x0, 
   P0->block(0, map_dim + kCamVel, map_dim, 6) = Py.topRightCorner(map_dim, 6);
   P0->block(map_dim + kCamVel, 0, 6, map_dim) = Py.bottomLeftCorner(6, map_dim);
   P0->block<6, 6>(map_dim + kCamVel, map_dim + kCamVel) = Py.bottomRightCorner(6, 6);
-  // The prior whose information the export subtracts: the inherited XYZ points only (an
-  // inherited inverse-depth point's prior is in other coordinates than its exported XYZ form,
-  // so it is not subtracted: a small double count on those points, said in the header).
-  inherited_ids->clear();
-  std::vector<Eigen::Index> xyz_rows;
-  for (const MapEntry& e : kept)
-    if (e.kind == MapEntryKind::xyz) {
-      inherited_ids->push_back(e.id);
-      for (Eigen::Index a = 0; a < 3; ++a) xyz_rows.push_back(e.offset + a);
-    }
-  *inherited_prior = select(Py, xyz_rows);
 }
 
 Eigen::MatrixXd SubmapBuilder::export_sqrt_information(const Filter& post, const std::vector<long>& ids,

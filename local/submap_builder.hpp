@@ -66,6 +66,12 @@ class SubmapBuilder {
   // Closes the current submap now (end of the run).
   void finish();
 
+  // Continues an interrupted run (srslam run --resume) from the last submap it closed: the next
+  // submap opens from that record's hand-off state, or afresh when the record says the track
+  // was lost, and the run's counters are the record's. Instead of start(); then process() from
+  // frame last.last_frame + 1 on. Gives the same bits as the run that was not interrupted.
+  void resume_after(const Submap& last);
+
   // Submaps closed since the last call, in order.
   std::vector<Submap> take_closed();
 
@@ -75,6 +81,7 @@ class SubmapBuilder {
   long numerical_recoveries() const { return recoveries_total_; }
   long null_directions_dropped() const { return null_dropped_total_; }
   long handoff_failures() const { return handoff_failures_; }
+  long frames_tracked() const { return frames_tracked_; }
   // The camera pose of the last processed frame in the current base.
   SE3 current_pose_base() const;
 
@@ -88,8 +95,10 @@ class SubmapBuilder {
   Eigen::MatrixXd export_sqrt_information(const Filter& posterior, const std::vector<long>& feature_ids,
                                           long* dropped) const;
   // The next submap's start from the current filter: state and covariance in the new base.
-  void hand_off(const std::vector<long>& visible, FilterState* x0, Eigen::MatrixXd* P0,
-                std::vector<long>* inherited_ids, Eigen::MatrixXd* inherited_prior) const;
+  void hand_off(const std::vector<long>& visible, FilterState* x0, Eigen::MatrixXd* P0) const;
+  // Opens the next submap from a recorded hand-off; false if the filter refuses it.
+  bool open_from_handoff(const SubmapHandoff& handoff, long first_frame, long previous_id);
+  void stamp_run_counters(Submap* s) const;
 
   const PinholeRadTanCamera& camera_;
   SubmapBuilderOptions options_;
@@ -107,6 +116,7 @@ class SubmapBuilder {
   double last_timestamp_s_ = 0;
   std::vector<Submap> closed_;
   long handoff_failures_ = 0;
+  long frames_tracked_ = 0;
   long max_state_dim_ = 0, recoveries_total_ = 0, recoveries_seen_ = 0, null_dropped_total_ = 0;
 };
 

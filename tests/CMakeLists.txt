@@ -5,7 +5,8 @@ include(GoogleTest)
 # ASan + UBSan (scripts/sanitize, `ctest -L sanitize`, target sanitize_tests). Left out there,
 # because the sanitized build runs about three times slower: the long lockstep-identity runs and
 # the world generator, whose code the shorter filter, feature and dataset tests also reach.
-set(SRSLAM_NOT_SANITIZED test_filter_identity test_filter_lifecycle_identity test_synthetic_world)
+set(SRSLAM_NOT_SANITIZED test_filter_identity test_filter_lifecycle_identity test_synthetic_world
+                         test_run_resume)
 add_custom_target(sanitize_tests)
 add_dependencies(sanitize_tests srslam)  # test_cli runs the executable
 function(srslam_test name)
@@ -53,6 +54,9 @@ srslam_test(test_map_management)
 srslam_test(test_nees_experiment)
 srslam_test(test_global_mapper)
 srslam_test(test_submap_builder)
+srslam_test(test_submap_resume)
+srslam_test(test_run_resume)
+add_dependencies(test_run_resume srslam)  # runs and kills the built executable
 
 # End-to-end regression on synthetic loops: minutes, not seconds, so a label of its own.
 add_executable(test_run_regression test_run_regression.cpp)

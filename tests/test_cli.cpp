@@ -1,11 +1,5 @@
 // The srslam executable as a user meets it: every bad input ends the process normally with a
 // non-zero code and exactly one line on stderr that names the file, key or option at fault.
-#include <fcntl.h>
-#include <spawn.h>
-#include <stdlib.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <cerrno>
 #include <filesystem>
@@ -16,10 +10,9 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/process_support.hpp"
 #include "tests/test_support.hpp"
 #include <nlohmann/json.hpp>
-
-extern char** environ;
 
 namespace srslam {
 namespace {
@@ -57,30 +50,13 @@ class Cli : public TempDirTest {
     const int n = ++runs_;
     const std::string out_path = (dir_ / ("stdout_" + std::to_string(n))).string();
     const std::string err_path = (dir_ / ("stderr_" + std::to_string(n))).string();
-    std::vector<std::string> argv_text{SRSLAM_BINARY};
-    argv_text.insert(argv_text.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (std::string& a : argv_text) argv.push_back(a.data());
-    argv.push_back(nullptr);
-
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
-    posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    pid_t pid = 0;
     RunResult r;
-    const int spawned = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&actions);
-    EXPECT_EQ(spawned, 0) << "cannot start " << SRSLAM_BINARY;
-    if (spawned != 0) return r;
-    int status = 0;
-    pid_t waited = 0;
-    do {
-      waited = waitpid(pid, &status, 0);
-    } while (waited < 0 && errno == EINTR);
-    EXPECT_EQ(waited, pid);
-    if (waited != pid) return r;
+    const pid_t pid = spawn_process(SRSLAM_BINARY, args, out_path, err_path);
+    EXPECT_GE(pid, 0) << "cannot start " << SRSLAM_BINARY;
+    if (pid < 0) return r;
+    const int status = wait_for_process(pid);
+    EXPECT_NE(status, -1);
+    if (status == -1) return r;
     r.exited = WIFEXITED(status);
     r.code = r.exited ? WEXITSTATUS(status) : -1;
     if (WIFSIGNALED(status)) ADD_FAILURE() << "srslam killed by signal " << WTERMSIG(status);

@@ -96,6 +96,7 @@ Submap random_submap(uint64_t seed) {
   state << run;
   s.handoff.rng_state = state.str() + std::string(1, '\0') + "\xff";  // any bytes survive
   s.appearance.descriptor_bytes = static_cast<int>(rng());
+  s.run_counters = {any_long(), any_long(), any_long(), any_long(), any_long()};
   for (int i = small(10); i > 0; --i) {
     s.appearance.feature_ids.push_back(any_long());
     for (int b = 0; b < 32; ++b) s.appearance.descriptors.push_back(static_cast<uint8_t>(rng()));
@@ -150,6 +151,11 @@ void expect_identical(const Submap& a, const Submap& b) {
   EXPECT_EQ(a.appearance.feature_ids, b.appearance.feature_ids);
   EXPECT_EQ(a.appearance.descriptors, b.appearance.descriptors);
   EXPECT_EQ(a.appearance.descriptor_bytes, b.appearance.descriptor_bytes);
+  EXPECT_EQ(a.run_counters.frames_tracked, b.run_counters.frames_tracked);
+  EXPECT_EQ(a.run_counters.numerical_recoveries, b.run_counters.numerical_recoveries);
+  EXPECT_EQ(a.run_counters.max_state_dim, b.run_counters.max_state_dim);
+  EXPECT_EQ(a.run_counters.handoff_failures, b.run_counters.handoff_failures);
+  EXPECT_EQ(a.run_counters.null_directions_dropped, b.run_counters.null_directions_dropped);
 }
 
 void put_u64(std::string& bytes, size_t at, uint64_t v) {
@@ -290,7 +296,7 @@ TEST_F(SubmapIo, TrailingBytesAreALengthMismatch) {
 
 TEST_F(SubmapIo, WrongVersionIsNamed) {
   std::string bytes = serialize_submap(random_submap(10));
-  for (const uint32_t version : {0u, 2u, 4294967295u}) {
+  for (const uint32_t version : {0u, 1u, 3u, 4294967295u}) {
     for (int i = 0; i < 4; ++i) bytes[kVersionAt + i] = static_cast<char>(version >> (8 * i));
     const std::string file = write_text("future.bin", bytes);
     const std::string message = input_error_of([&] { read_submap(file); });

@@ -4,6 +4,8 @@
 
 #include "apps/commands/commands.hpp"
 #include "apps/pipeline/pipeline_config.hpp"
+#include "apps/pipeline/run_manifest.hpp"
+#include "common/error.hpp"
 #include "apps/pipeline/run_pipeline.hpp"
 
 namespace srslam {
@@ -11,6 +13,7 @@ namespace srslam {
 void add_run_command(CLI::App& app) {
   auto o = std::make_shared<RunOptions>();
   auto print_config = std::make_shared<bool>(false);
+  auto resume_dir = std::make_shared<std::string>();
   CLI::App* sub = app.add_subcommand("run", "Track a dataset with submaps and close loops; write trajectory, map, summary");
   sub->add_option("--input", o->input_dir, "Dataset folder (the on-disk format of `srslam simulate`)");
   sub->add_option("--out", o->out_dir, "Output folder");
@@ -21,9 +24,20 @@ void add_run_command(CLI::App& app) {
   sub->add_flag("--single-map", o->single_map, "One SRUKF map without the submap bound (for comparison)");
   sub->add_option("--max-frames", o->max_frames, "Stop after this many frames (0: all)");
   sub->add_flag("--print-config", *print_config, "Print every tunable with its default and exit");
-  sub->callback([o, print_config]() {
+  sub->add_option("--resume", *resume_dir,
+                  "Finish the interrupted run in this output folder, with its own options (OUT/run.json)");
+  sub->callback([o, print_config, resume_dir]() {
     if (*print_config) {
       std::fputs(default_pipeline_config_yaml().c_str(), stdout);
+      return;
+    }
+    if (!resume_dir->empty()) {
+      if (!o->input_dir.empty() || !o->out_dir.empty())
+        throw InputError("run: --resume takes the options of the interrupted run; give it alone (no --input or --out)");
+      RunOptions resumed = read_run_manifest(*resume_dir);
+      resumed.resume = true;
+      resumed.progress = o->progress;
+      run_slam(resumed);
       return;
     }
     run_slam(*o);

@@ -14,6 +14,7 @@
 #include "apps/pipeline/global_worker.hpp"
 #include "apps/pipeline/pipeline_config.hpp"
 #include "apps/pipeline/progress_bar.hpp"
+#include "apps/pipeline/run_manifest.hpp"
 #include "apps/plots/gnuplot.hpp"
 #include "common/alignment.hpp"
 #include "common/atomic_file.hpp"
@@ -154,6 +155,7 @@ int run_slam(const RunOptions& o) {
   const std::string out = o.out_dir, submap_dir = o.out_dir + "/submaps";
   ensure_directory(out);
   ensure_directory(submap_dir);
+  if (!o.resume) write_run_manifest(o);
   nlohmann::json summary;
   summary["completed"] = false;  // until the end: a run that dies says so
   summary["input"] = o.input_dir;
@@ -170,25 +172,40 @@ int run_slam(const RunOptions& o) {
   GlobalWorker worker(cfg.global, o.deterministic);
   std::vector<SubmapFrames> submap_frames_list;
   std::vector<Submap> ends;  // end poses and links, for the open-loop chain (features dropped)
+  // A closed submap goes to the outputs' lists and the global layer; `store` writes it first,
+  // a resumed run replays the ones already on disk.
+  const auto take = [&](Submap s) {
+    submap_frames_list.push_back(submap_frames(s));
+    Submap light;
+    light.id = s.id;
+    light.previous_id = s.previous_id;
+    light.end_pose_base = s.end_pose_base;
+    ends.push_back(light);
+    worker.submit(std::move(s));
+  };
   const auto store = [&](std::vector<Submap> closed) {
     for (Submap& s : closed) {
       write_submap(submap_dir + "/" + submap_file_name(s.id), s);
-      submap_frames_list.push_back(submap_frames(s));
-      Submap light;
-      light.id = s.id;
-      light.previous_id = s.previous_id;
-      light.end_pose_base = s.end_pose_base;
-      ends.push_back(light);
-      worker.submit(std::move(s));
+      take(std::move(s));
     }
   };
+  long first_frame = 0;
+  if (o.resume) {
+    std::vector<Submap> done = read_closed_submaps(submap_dir);
+    if (!done.empty()) {
+      first_frame = done.back().last_frame + 1;
+      builder.resume_after(done.back());
+      for (Submap& s : done) take(std::move(s));
+    }
+    summary["resumed_from_frame"] = first_frame;
+  }
 
   ProgressBar progress(frames, o.progress && stderr_is_terminal());
   std::vector<double> frame_ms;
   long tracked = 0;
-  if (frames > 0) builder.start(0, data.groundtruth[0].timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
+  if (frames > 0 && first_frame == 0) builder.start(0, data.groundtruth[0].timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
                                 ws.known_in_base);
-  for (long f = 0; f < frames; ++f) {
+  for (long f = first_frame; f < frames; ++f) {
     const auto t0 = Clock::now();
     const auto [lo, hi] = data.observations_of_frame(f);
     FrameObservations seen;
@@ -199,13 +216,13 @@ int run_slam(const RunOptions& o) {
       if (!known_ids.count(ob.landmark_id)) candidates.push_back({ob.landmark_id, ob.uv});
     }
     const BuilderFrameReport r = builder.process(f, data.groundtruth[static_cast<size_t>(f)].timestamp_s, seen, candidates);
-    if (r.tracker.tracked) ++tracked;
     if (r.closed) store(builder.take_closed());
     frame_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
     progress.update(f + 1, "submap " + std::to_string(builder.current_submap_id()));
   }
   builder.finish();
   store(builder.take_closed());
+  tracked = builder.frames_tracked();  // a resumed run's count includes the replayed submaps
   progress.finish();
   const GlobalMapper& mapper = worker.finish();
 

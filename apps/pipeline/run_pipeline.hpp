@@ -14,7 +14,8 @@ struct RunOptions {
   bool no_loop_closure = false;
   bool single_map = false;        // one unbounded SRUKF map, no submaps (comparison)
   long max_frames = 0;            // 0: all
-  bool progress = true;           // drawn only when stderr is a terminal
+  bool progress = true;
+  bool resume = false;            // continue the interrupted run in out_dir (run_command reads its run.json)           // drawn only when stderr is a terminal
 };
 
 // Writes every output (README, "Outputs of srslam run"); returns 0. Throws InputError for bad

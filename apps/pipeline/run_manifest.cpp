@@ -1,0 +1,101 @@
+#include "apps/pipeline/run_manifest.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "common/atomic_file.hpp"
+#include "common/error.hpp"
+#include "common/submap_io.hpp"
+
+namespace srslam {
+
+namespace {
+
+std::string manifest_path(const std::string& out) { return out + "/run.json"; }
+std::string config_copy_path(const std::string& out) { return out + "/run_config.yaml"; }
+
+std::string read_whole(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path + ": cannot read");
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+template <typename T>
+T required(const nlohmann::json& j, const std::string& path, const char* key) {
+  if (!j.contains(key)) throw InputError(path + ": key '" + key + "' is missing");
+  try {
+    return j.at(key).get<T>();
+  } catch (const nlohmann::json::exception&) {
+    throw InputError(path + ": key '" + key + "' has the wrong type");
+  }
+}
+
+}  // namespace
+
+void write_run_manifest(const RunOptions& o) {
+  // Absolute paths: a resume may be started from another working directory.
+  const auto absolute = [](const std::string& p) {
+    return p.empty() ? p : std::filesystem::absolute(p).lexically_normal().string();
+  };
+  nlohmann::json j;
+  j["input"] = absolute(o.input_dir);
+  j["calib"] = absolute(o.calib_path);
+  j["fps"] = o.fps;
+  j["gt"] = absolute(o.gt_path);
+  j["has_config"] = !o.config_path.empty();
+  j["deterministic"] = o.deterministic;
+  j["no_loop_closure"] = o.no_loop_closure;
+  j["single_map"] = o.single_map;
+  j["max_frames"] = o.max_frames;
+  // The config as it was, not its path: the file may change before the run is resumed.
+  if (!o.config_path.empty()) write_file_atomically(config_copy_path(o.out_dir), read_whole(o.config_path));
+  write_file_atomically(manifest_path(o.out_dir), j.dump(2) + "\n");
+}
+
+RunOptions read_run_manifest(const std::string& out) {
+  const std::string path = manifest_path(out);
+  if (!std::filesystem::is_regular_file(path))
+    throw InputError(path + ": not found: nothing to resume (the run wrote no output yet, or it was not started by srslam run)");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(read_whole(path));
+  } catch (const nlohmann::json::parse_error& e) {
+    throw InputError(path + ": not valid JSON (byte " + std::to_string(e.byte) + ")");
+  }
+  if (!j.is_object()) throw InputError(path + ": top level must be an object");
+  RunOptions o;
+  o.out_dir = out;
+  o.input_dir = required<std::string>(j, path, "input");
+  o.calib_path = required<std::string>(j, path, "calib");
+  o.fps = required<double>(j, path, "fps");
+  o.gt_path = required<std::string>(j, path, "gt");
+  if (required<bool>(j, path, "has_config")) o.config_path = config_copy_path(out);
+  o.deterministic = required<bool>(j, path, "deterministic");
+  o.no_loop_closure = required<bool>(j, path, "no_loop_closure");
+  o.single_map = required<bool>(j, path, "single_map");
+  o.max_frames = required<long>(j, path, "max_frames");
+  return o;
+}
+
+std::vector<Submap> read_closed_submaps(const std::string& submap_dir) {
+  std::vector<Submap> out;
+  for (const std::string& file : list_submap_files(submap_dir)) {
+    Submap s = read_submap(file);
+    const long expected_id = static_cast<long>(out.size());
+    if (s.id != expected_id)
+      throw InputError(file + ": holds submap " + std::to_string(s.id) + " where submap " +
+                       std::to_string(expected_id) + " was expected (a file is missing)");
+    const long expected_first = out.empty() ? s.first_frame : out.back().last_frame + 1;
+    if (s.first_frame != expected_first)
+      throw InputError(file + ": starts at frame " + std::to_string(s.first_frame) + ", not at frame " +
+                       std::to_string(expected_first) + " after the previous submap");
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+}  // namespace srslam
