@@ -78,7 +78,13 @@ StepResult UnscentedFilter::update(const std::vector<size_t>& chosen, const Eige
   if (chosen.empty()) return StepResult{};
   const std::vector<Eigen::Index> cols = measurement_columns(chosen);
   const long N = static_cast<long>(state_.x.size());
+  const long every = options_.inject_update_failure_every;
+  const bool inject = every > 0 && ++updates_ % every == 0;
   return run_with_recovery(form, [&](bool central, std::string* why) {
+    if (inject && !central) {
+      *why = "injected downdate failure (inject_update_failure_every = " + std::to_string(every) + ")";
+      return false;
+    }
     const SigmaWeights w = step_weights(options_.sigma_scheme, N, central);
     const MeasurementDeviations d = measurement_deviations(projections_, cols, w);
     return update_state(d, w, z - d.mean, why);

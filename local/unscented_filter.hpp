@@ -42,6 +42,7 @@ class UnscentedFilter : public Filter {
 
   SigmaProjections projections_;
   std::vector<MeasurementTarget> targets_;
+  long updates_ = 0;  // non-empty updates so far (counts the injected faults)
 };
 
 }  // namespace srslam

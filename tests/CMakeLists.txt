@@ -6,7 +6,7 @@ include(GoogleTest)
 # because the sanitized build runs about three times slower: the long lockstep-identity runs and
 # the world generator, whose code the shorter filter, feature and dataset tests also reach.
 set(SRSLAM_NOT_SANITIZED test_filter_identity test_filter_lifecycle_identity test_synthetic_world
-                         test_run_resume)
+                         test_run_resume test_fault_injection)
 add_custom_target(sanitize_tests)
 add_dependencies(sanitize_tests srslam)  # test_cli runs the executable
 function(srslam_test name)
@@ -56,6 +56,7 @@ srslam_test(test_global_mapper)
 srslam_test(test_submap_builder)
 srslam_test(test_submap_resume)
 srslam_test(test_run_resume)
+srslam_test(test_fault_injection)
 add_dependencies(test_run_resume srslam)  # runs and kills the built executable
 
 # End-to-end regression on synthetic loops: minutes, not seconds, so a label of its own.

@@ -55,6 +55,7 @@ struct NeesCommandOptions {
   std::string sigma_scheme = "central";
   uint64_t seed = 1;
   int threads = 1;
+  long inject_update_failure_every = 0;
   std::string json_path;
   std::string plot_path;
 };

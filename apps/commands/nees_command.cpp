@@ -38,6 +38,7 @@ int run_nees(const NeesCommandOptions& c) {
   o.seed = c.seed;
   o.sigma_scheme = parse_sigma_scheme(c.sigma_scheme);
   o.threads = c.threads;
+  o.inject_update_failure_every = c.inject_update_failure_every;
   const NeesResult r = run_nees_experiment(o);
 
   nlohmann::json out;
@@ -122,6 +123,9 @@ void add_nees_command(CLI::App& app) {
   sub->add_option("--scheme", o->sigma_scheme, "Sigma-point scheme: paper, scaled, cubature, central")->capture_default_str();
   sub->add_option("--seed", o->seed, "Random seed")->capture_default_str();
   sub->add_option("--threads", o->threads, "Runs in parallel (results do not depend on it)")->capture_default_str();
+  sub->add_option("--inject-update-failure-every", o->inject_update_failure_every,
+                  "Fault injection: every n-th update of the unscented filters fails and recovers (0: never)")
+      ->capture_default_str();
   sub->add_option("--json", o->json_path, "Write the figures as JSON");
   sub->add_option("--plot", o->plot_path, "Write the ANEES plot (PNG) and, beside it, <name>_diff.png");
   sub->callback([o]() { run_nees(*o); });

@@ -68,6 +68,7 @@ RunTrace run_one(const NeesOptions& o, int run) {
   fo.motion.sigma_alpha_radps2 = o.model_sigma_alpha_radps2;
   fo.sigma_pixel_px = o.pixel_sigma_px;
   fo.sigma_scheme = o.sigma_scheme;
+  fo.inject_update_failure_every = o.inject_update_failure_every;
 
   std::mt19937_64 rng(so.seed ^ 0x9e3779b97f4a7c15ULL);
   FilterState x0;

@@ -33,6 +33,7 @@ struct NeesOptions {
   double camera_sigma_angvel_radps = 0.01;
   MapManagementOptions map;
   int threads = 1;                     // runs in parallel; the figures do not depend on it
+  long inject_update_failure_every = 0;  // fault injection: FilterOptions::inject_update_failure_every
 };
 
 struct NeesFilterResult {

@@ -73,6 +73,10 @@ std::vector<Key> keys() {
       SRSLAM_INT("loop_max_candidates_per_submap", global.max_candidates_per_submap, ""),
       SRSLAM_DOUBLE("loop_chi2_probability", global.pose_graph.chi2_gate_probability, "loop edge gate"),
       SRSLAM_DOUBLE("odometry_log_scale_sigma", global.odometry_log_scale_sigma, "configured scale prior"),
+      SRSLAM_INT("fault_update_failure_every", local.filter_options.inject_update_failure_every,
+                 "testing: every n-th filter update fails its downdate and recovers; 0: never"),
+      SRSLAM_DOUBLE("fault_nan_observation_fraction", faults.nan_observation_fraction,
+                    "testing: this fraction of observations becomes NaN; 0: none"),
   };
 }
 

@@ -8,9 +8,15 @@
 
 namespace srslam {
 
+// Faults a reliability test injects into a run (README, "Reliability"); none by default.
+struct RunFaultOptions {
+  double nan_observation_fraction = 0;  // observations replaced by NaN pixels (synthetic inputs)
+};
+
 struct PipelineConfig {
   SubmapBuilderOptions local;
   GlobalMapperOptions global;
+  RunFaultOptions faults;
 };
 
 // Defaults for an empty path. Throws InputError naming the file and key of the first problem.

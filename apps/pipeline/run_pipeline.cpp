@@ -51,6 +51,17 @@ struct WorldStart {
   std::vector<KnownPoint> known_in_base;
 };
 
+// Whether the fault injection hits this observation: a hash of (frame, id), so a resumed or
+// repeated run injects the same faults.
+bool injected_fault(long frame, long id, double fraction) {
+  if (!(fraction > 0)) return false;
+  uint64_t z = static_cast<uint64_t>(frame) * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(id);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  z ^= z >> 31;
+  return static_cast<double>(z >> 11) * 0x1.0p-53 < fraction;
+}
+
 WorldStart world_start(const Dataset& data) {
   WorldStart w;
   if (data.known_points.empty() || data.groundtruth.empty()) return w;
@@ -205,6 +216,7 @@ int run_slam(const RunOptions& o) {
   long tracked = 0;
   if (frames > 0 && first_frame == 0) builder.start(0, data.groundtruth[0].timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
                                 ws.known_in_base);
+  long nan_observations_injected = 0;
   for (long f = first_frame; f < frames; ++f) {
     const auto t0 = Clock::now();
     const auto [lo, hi] = data.observations_of_frame(f);
@@ -212,8 +224,13 @@ int run_slam(const RunOptions& o) {
     std::vector<FeatureCandidate> candidates;
     for (size_t i = lo; i < hi; ++i) {
       const Observation& ob = data.observations[i];
-      seen[ob.landmark_id] = ob.uv;
-      if (!known_ids.count(ob.landmark_id)) candidates.push_back({ob.landmark_id, ob.uv});
+      Eigen::Vector2d uv = ob.uv;
+      if (injected_fault(f, ob.landmark_id, cfg.faults.nan_observation_fraction)) {
+        uv.setConstant(std::nan(""));
+        ++nan_observations_injected;
+      }
+      seen[ob.landmark_id] = uv;
+      if (!known_ids.count(ob.landmark_id)) candidates.push_back({ob.landmark_id, uv});
     }
     const BuilderFrameReport r = builder.process(f, data.groundtruth[static_cast<size_t>(f)].timestamp_s, seen, candidates);
     if (r.closed) store(builder.take_closed());
@@ -277,6 +294,9 @@ int run_slam(const RunOptions& o) {
   summary["frame_ms_last_decile_p50"] = percentile(slice(frame_ms, frame_ms.size() - decile, frame_ms.size()), 0.5);
   summary["global_solve_ms"] = {{"total", st.total_solve_ms}, {"max", st.max_solve_ms}};
   summary["numerical_recoveries"] = builder.numerical_recoveries();
+  if (cfg.faults.nan_observation_fraction > 0 || cfg.local.filter_options.inject_update_failure_every > 0)
+    summary["faults_injected"] = {{"nan_observations", nan_observations_injected},
+                                  {"update_failure_every", cfg.local.filter_options.inject_update_failure_every}};
   // How the odometry edges had to be weighted (global/edge_information.hpp): a feature block
   // without information, a 7×7 that needed jitter, or the configured fallback sigmas.
   summary["odometry_weighting"] = {{"marginalisation_degenerate", st.marginalisation_degenerate},
