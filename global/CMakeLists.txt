@@ -7,5 +7,6 @@ add_library(srslam_global
   global_mapper.cpp
   trajectory_assembly.cpp
   submap_joining.cpp
+  submap_joiner.cpp
 )
 target_link_libraries(srslam_global PUBLIC srslam_common Ceres::ceres)

@@ -7,6 +7,8 @@
 #include <numeric>
 #include <utility>
 
+#include "global/disjoint_sets.hpp"
+
 namespace srslam {
 namespace {
 
@@ -27,22 +29,6 @@ std::uint64_t loop_seed(std::uint64_t base, long old_id, long new_id) {
 bool se3_finite(const SE3& T) {
   return T.rotation().matrix().allFinite() && T.translation().allFinite();
 }
-
-// Union–find whose root is the smallest member, so a label is the part's lowest node id.
-struct MinRootSets {
-  std::vector<long> parent;
-  explicit MinRootSets(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0L); }
-  long find(long a) {
-    while (parent[a] != a) a = parent[a] = parent[parent[a]];
-    return a;
-  }
-  void join(long a, long b) {
-    a = find(a);
-    b = find(b);
-    if (a < b) parent[b] = a;
-    else parent[a] = b;
-  }
-};
 
 }  // namespace
 
@@ -150,11 +136,13 @@ std::vector<LoopCandidate> GlobalMapper::loop_candidates(const Submap& submap) c
 }
 
 std::vector<long> GlobalMapper::component_labels() const {
-  MinRootSets sets(static_cast<std::size_t>(next_node_));
+  // The root is the smallest member, so a label is the part's lowest node id.
+  DisjointSets sets(static_cast<std::size_t>(next_node_));
   for (std::size_t e = 0; e < graph_.num_edges(); ++e)
-    if (!graph_.is_rejected(e)) sets.join(graph_.edge(e).from_id, graph_.edge(e).to_id);
+    if (!graph_.is_rejected(e))
+      sets.join(static_cast<std::size_t>(graph_.edge(e).from_id), static_cast<std::size_t>(graph_.edge(e).to_id));
   std::vector<long> labels(static_cast<std::size_t>(next_node_));
-  for (long k = 0; k < next_node_; ++k) labels[k] = sets.find(k);
+  for (long k = 0; k < next_node_; ++k) labels[k] = static_cast<long>(sets.find(static_cast<std::size_t>(k)));
   return labels;
 }
 

@@ -15,6 +15,7 @@
 #include "common/chi_squared.hpp"
 #include "global/sim3_ceres.hpp"
 #include "global/solver_options.hpp"
+#include "global/disjoint_sets.hpp"
 
 namespace srslam {
 namespace {
@@ -56,17 +57,6 @@ std::string check_options(const Sim3PoseGraphOptions& o) {
     return "function_tolerance and parameter_tolerance must be non-negative";
   return {};
 }
-
-// Union–find over node indices, to give every connected part of the graph its own gauge.
-struct DisjointSets {
-  std::vector<std::size_t> parent;
-  explicit DisjointSets(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0); }
-  std::size_t find(std::size_t a) {
-    while (parent[a] != a) a = parent[a] = parent[parent[a]];
-    return a;
-  }
-  void join(std::size_t a, std::size_t b) { parent[find(a)] = find(b); }
-};
 
 }  // namespace
 

@@ -18,6 +18,7 @@
 
 #include "common/so3.hpp"
 #include "global/sim3_ceres.hpp"
+#include "global/disjoint_sets.hpp"
 
 namespace srslam {
 namespace {
@@ -140,16 +141,6 @@ class SubmapJoiningCost final : public ceres::CostFunction {
   std::vector<double> sqrt_information_;  // rows × cols, column-major
   Eigen::Index num_features_, rows_, cols_;
   bool with_next_;
-};
-
-struct DisjointSets {
-  std::vector<std::size_t> parent;
-  explicit DisjointSets(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0); }
-  std::size_t find(std::size_t a) {
-    while (parent[a] != a) a = parent[a] = parent[parent[a]];
-    return a;
-  }
-  void join(std::size_t a, std::size_t b) { parent[find(a)] = find(b); }
 };
 
 // What the record must satisfy to enter the problem at all.

@@ -31,7 +31,9 @@
 // Loops need no terms of their own: a verified loop means two submaps observed the same
 // feature ids, and those are one landmark variable here, so every accepted loop edge of the
 // pose graph is already implied by the features (and a rejected one cannot bend anything
-// beyond what its shared ids say).
+// beyond what its shared ids say). Which copies of an id are the same landmark is the caller's
+// decision: `srslam run` relabels copies that no accepted link ties together
+// (global/submap_joiner.hpp), so only verified loops close through the ids.
 //
 // Gauge: 7 DoF per connected part (submaps linked by an end pose or a shared landmark), held
 // by keeping that part's lowest base id (or the chosen one) constant. Monocular scale between

@@ -20,5 +20,9 @@ add_library(srslam_local
   tracker.cpp
   submap_builder.cpp
   active_search.cpp
+  feature_detection.cpp
+  patch_warp.cpp
+  one_point_ransac.cpp
+  video_front_end.cpp
 )
 target_link_libraries(srslam_local PUBLIC srslam_common OpenMP::OpenMP_CXX)

@@ -63,6 +63,7 @@ class Filter {
   virtual ~Filter() = default;
 
   const std::string& name() const { return name_; }
+  const PinholeRadTanCamera& camera() const { return *camera_; }
   const FilterState& state() const { return state_; }
   const Eigen::VectorXd& mean() const { return state_.x; }
   virtual Eigen::MatrixXd covariance() const = 0;

@@ -95,6 +95,29 @@ bool SubmapBuilder::open_submap(long first_frame, long previous_id, const Filter
 
 BuilderFrameReport SubmapBuilder::process(long frame, double timestamp_s, const FrameObservations& seen,
                                           const std::vector<FeatureCandidate>& candidates) {
+  return step(
+      frame, timestamp_s,
+      [&](Tracker& t) {
+        t.predict_targets(seen);
+        return t.update(frame, seen);
+      },
+      [&](const FilterState&, const TrackerFrameReport&) { return candidates; });
+}
+
+BuilderFrameReport SubmapBuilder::process(long frame, double timestamp_s, const MeasureFunction& measure,
+                                          const CandidateFunction& candidates) {
+  return step(
+      frame, timestamp_s,
+      [&](Tracker& t) {
+        const PredictedMeasurements& p = t.predict_targets({});
+        const FrameMeasurement m = measure(p, t.target_ids(), filter_->state());
+        return t.update(frame, m.seen, &m.searched);
+      },
+      candidates);
+}
+
+BuilderFrameReport SubmapBuilder::step(long frame, double timestamp_s, const TrackStep& track,
+                                       const CandidateFunction& candidates) {
   BuilderFrameReport rep;
   // A fresh start (the first frame, or the first after a lost track) is the base itself: there
   // is nothing to predict from. Otherwise the camera moves from the last frame, which may be
@@ -102,8 +125,7 @@ BuilderFrameReport SubmapBuilder::process(long frame, double timestamp_s, const 
   if (!fresh_start_) {
     const double dt = timestamp_s - last_timestamp_s_;
     tracker_->predict(dt > 0 ? dt : 1.0 / camera_.intrinsics().fps);
-    tracker_->predict_targets(seen);
-    rep.tracker = tracker_->update(frame, seen);
+    rep.tracker = track(*tracker_);
   }
   fresh_start_ = false;
   last_timestamp_s_ = timestamp_s;
@@ -113,12 +135,12 @@ BuilderFrameReport SubmapBuilder::process(long frame, double timestamp_s, const 
     close_submap(true);
     // This frame opens the fresh submap (a fresh start has nothing to predict, so this cannot
     // come back here).
-    BuilderFrameReport again = process(frame, timestamp_s, seen, candidates);
+    BuilderFrameReport again = step(frame, timestamp_s, track, candidates);
     again.closed = true;
     return again;
   }
   last_matched_ = rep.tracker.matches.matched;
-  rep.tracker.decisions = tracker_->manage(frame, candidates);
+  rep.tracker.decisions = tracker_->manage(frame, candidates(filter_->state(), rep.tracker));
   current_.frame_timestamps_s.push_back(timestamp_s);
   current_.frame_poses_base.push_back(current_pose_base());
   current_.last_frame = frame;

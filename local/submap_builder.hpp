@@ -20,6 +20,7 @@
 // The velocity prior is not subtracted: the velocities are marginalised before the export, and
 // the information they passed to the pose is left in it (a small double count, said here).
 #include <Eigen/Core>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -49,6 +50,19 @@ struct BuilderFrameReport {
   long numerical_recoveries = 0;  // in this frame
 };
 
+// What a front end that measures the predictions (the video front end) found in one frame.
+struct FrameMeasurement {
+  FrameObservations seen;      // pixels by feature id
+  std::vector<long> searched;  // the features looked for (the rest were over the budget)
+};
+// Called after the predict: the predictions (the search regions) of every state feature, their
+// ids in order, and the predicted state.
+using MeasureFunction =
+    std::function<FrameMeasurement(const PredictedMeasurements&, const std::vector<long>& ids, const FilterState&)>;
+// Called after the update (and on a fresh start, with nothing measured): where new features
+// could start, given the state and what the tracker did this frame.
+using CandidateFunction = std::function<std::vector<FeatureCandidate>(const FilterState&, const TrackerFrameReport&)>;
+
 class SubmapBuilder {
  public:
   SubmapBuilder(const PinholeRadTanCamera& camera, const SubmapBuilderOptions& options);
@@ -62,6 +76,13 @@ class SubmapBuilder {
   // One frame: observations by id and the candidates for new features.
   BuilderFrameReport process(long frame, double timestamp_s, const FrameObservations& seen,
                              const std::vector<FeatureCandidate>& candidates);
+
+  // One frame of a front end that measures what the filter predicts.
+  BuilderFrameReport process(long frame, double timestamp_s, const MeasureFunction& measure,
+                             const CandidateFunction& candidates);
+
+  // The current submap's filter state (in its base).
+  const FilterState& filter_state() const { return filter_->state(); }
 
   // Closes the current submap now (end of the run).
   void finish();
@@ -86,6 +107,9 @@ class SubmapBuilder {
   SE3 current_pose_base() const;
 
  private:
+  // Predicts, measures and updates one frame (the part that differs between front ends).
+  using TrackStep = std::function<TrackerFrameReport(Tracker&)>;
+  BuilderFrameReport step(long frame, double timestamp_s, const TrackStep& track, const CandidateFunction& candidates);
   // false when the filter refuses the start covariance (then nothing changed but the id).
   bool open_submap(long first_frame, long previous_id, const FilterState& x0, const Eigen::MatrixXd& P0,
                    std::vector<long> inherited_ids, const Eigen::MatrixXd& inherited_prior);

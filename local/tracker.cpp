@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <set>
 
 #include "common/chi_squared.hpp"
 
@@ -80,6 +81,22 @@ void Tracker::predict(double dt) {
   run([dt](Filter& f, StepForm form) { return f.predict(dt, form); }, false);
 }
 
+PredictedMeasurements Tracker::predict_in_every_filter(const std::vector<MeasurementTarget>& targets) {
+  // A target is used only if every filter can predict it: one decision for all, and a
+  // follower is never asked to update with a measurement its own estimate cannot project.
+  const std::vector<Filter*> who = alive();
+  PredictedMeasurements out;
+  for (size_t k = 0; k < who.size(); ++k) {
+    PredictedMeasurements p = who[k]->predict_measurements(targets);
+    if (k == 0) {
+      out = std::move(p);
+    } else {
+      for (size_t t = 0; t < targets.size(); ++t) out.predictable[t] = out.predictable[t] && p.predictable[t];
+    }
+  }
+  return out;
+}
+
 const PredictedMeasurements& Tracker::predict_targets(const FrameObservations& seen) {
   const std::vector<Filter*> who = alive();
   predicted_ = PredictedMeasurements();
@@ -102,28 +119,20 @@ const PredictedMeasurements& Tracker::predict_targets(const FrameObservations& s
       targets.push_back(t);
       target_ids_.push_back(p.id);
     }
-  // A target is used only if every filter can predict it: one decision for all, and a
-  // follower is never asked to update with a measurement its own estimate cannot project.
-  for (size_t k = 0; k < who.size(); ++k) {
-    PredictedMeasurements p = who[k]->predict_measurements(targets);
-    if (k == 0) {
-      predicted_ = std::move(p);
-    } else {
-      for (size_t t = 0; t < targets.size(); ++t) predicted_.predictable[t] = predicted_.predictable[t] && p.predictable[t];
-    }
-  }
+  predicted_ = predict_in_every_filter(targets);
   predicted_pixels_.assign(feature_targets_, Eigen::Vector2d::Constant(std::nan("")));
   for (size_t t = 0; t < feature_targets_; ++t)
     if (predicted_.predictable[t]) predicted_pixels_[t] = predicted_.mean.segment<2>(2 * static_cast<Eigen::Index>(t));
   return predicted_;
 }
 
-TrackerFrameReport Tracker::update(long frame, const FrameObservations& seen) {
+TrackerFrameReport Tracker::update(long frame, const FrameObservations& seen, const std::vector<long>* searched) {
   frame_ = frame;
   TrackerFrameReport rep;
   const auto in_image = [&](const Eigen::Vector2d& p) {
     return p.allFinite() && p.x() >= 0 && p.y() >= 0 && p.x() <= width_ - 1 && p.y() <= height_ - 1;
   };
+  const std::set<long> looked_for = searched ? std::set<long>(searched->begin(), searched->end()) : std::set<long>();
   std::vector<size_t> chosen;
   std::vector<Eigen::Vector2d> z_chosen;
   for (size_t t = 0; t < target_ids_.size(); ++t) {
@@ -131,7 +140,7 @@ TrackerFrameReport Tracker::update(long frame, const FrameObservations& seen) {
     const Eigen::Vector2d h = predicted_.mean.segment<2>(2 * static_cast<Eigen::Index>(t));
     const bool is_feature = t < feature_targets_;
     if (!in_image(h)) continue;
-    if (is_feature) rep.matches.attempted.push_back(target_ids_[t]);
+    if (is_feature && (!searched || looked_for.count(target_ids_[t]))) rep.matches.attempted.push_back(target_ids_[t]);
     const auto it = seen.find(target_ids_[t]);
     if (it == seen.end()) continue;
     const Eigen::Vector2d nu = it->second - h;
@@ -141,15 +150,82 @@ TrackerFrameReport Tracker::update(long frame, const FrameObservations& seen) {
     }
     chosen.push_back(t);
     z_chosen.push_back(it->second);
-    if (is_feature) rep.matches.matched.push_back(target_ids_[t]);
   }
-  Eigen::VectorXd z(2 * static_cast<Eigen::Index>(chosen.size()));
-  for (size_t k = 0; k < chosen.size(); ++k) z.segment<2>(2 * static_cast<Eigen::Index>(k)) = z_chosen[k];
-  if (!chosen.empty()) run([&](Filter& f, StepForm form) { return f.update(chosen, z, form); }, false);
+  std::vector<size_t> used;
+  if (options_.one_point_ransac) {
+    used = update_by_consensus(frame, chosen, z_chosen, &rep);
+  } else {
+    Eigen::VectorXd z(2 * static_cast<Eigen::Index>(chosen.size()));
+    for (size_t k = 0; k < chosen.size(); ++k) z.segment<2>(2 * static_cast<Eigen::Index>(k)) = z_chosen[k];
+    if (!chosen.empty()) run([&](Filter& f, StepForm form) { return f.update(chosen, z, form); }, false);
+    for (size_t k = 0; k < chosen.size(); ++k) used.push_back(k);
+  }
+  for (size_t k : used)
+    if (chosen[k] < feature_targets_) rep.matches.matched.push_back(target_ids_[chosen[k]]);
   manager_.record(frame, rep.matches);
-  rep.measured = static_cast<long>(chosen.size());
+  rep.measured = static_cast<long>(used.size());
   rep.tracked = rep.measured >= options_.min_matched_for_tracked && any_alive();
   return rep;
+}
+
+std::vector<size_t> Tracker::update_by_consensus(long frame, const std::vector<size_t>& chosen,
+                                                 const std::vector<Eigen::Vector2d>& z_chosen, TrackerFrameReport* rep) {
+  std::vector<size_t> used;
+  std::vector<Filter*> who = alive();
+  if (who.empty() || chosen.empty()) return used;
+  const auto stack = [](const std::vector<Eigen::Vector2d>& v) {
+    Eigen::VectorXd z(2 * static_cast<Eigen::Index>(v.size()));
+    for (size_t k = 0; k < v.size(); ++k) z.segment<2>(2 * static_cast<Eigen::Index>(k)) = v[k];
+    return z;
+  };
+  // The reference takes the decision; every filter gets the same updates.
+  const uint64_t seed = options_.ransac_seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(frame);
+  const OnePointConsensus c = select_low_innovation_inliers(*who[0], predicted_, chosen, z_chosen, options_.ransac, seed);
+  rep->hypotheses = c.hypotheses;
+  rep->hypothesis_failures = c.hypothesis_failures;
+  std::vector<size_t> low;
+  std::vector<Eigen::Vector2d> z_low;
+  for (size_t k : c.low_innovation) {
+    low.push_back(chosen[k]);
+    z_low.push_back(z_chosen[k]);
+    used.push_back(k);
+  }
+  const Eigen::VectorXd zl = stack(z_low);
+  run([&](Filter& f, StepForm form) { return f.update(low, zl, form); }, false);
+
+  // The rescue: the remaining matches predicted again after the update, those inside the gate
+  // taken in one more update. Civera et al. rescue once; here it repeats while it finds some
+  // (at most rescue_rounds): under a wide prior the consensus can be one cluster of the image,
+  // whose update leaves the far inliers just outside the gate until the near ones are in.
+  std::vector<size_t> left = c.remaining;  // indices into chosen
+  for (int round = 0; round < options_.ransac.rescue_rounds && !left.empty() && any_alive(); ++round) {
+    std::vector<MeasurementTarget> again;
+    std::vector<Eigen::Vector2d> z_again;
+    for (size_t k : left) {
+      again.push_back(predicted_.targets[chosen[k]]);
+      z_again.push_back(z_chosen[k]);
+    }
+    const PredictedMeasurements after = predict_in_every_filter(again);
+    const std::vector<size_t> rescued = rescue_high_innovation_inliers(after, z_again, options_.ransac);
+    if (rescued.empty()) break;
+    std::vector<Eigen::Vector2d> z_resc;
+    std::vector<bool> taken(left.size(), false);
+    for (size_t j : rescued) {
+      z_resc.push_back(z_again[j]);
+      used.push_back(left[j]);
+      taken[j] = true;
+    }
+    rep->rescued += static_cast<long>(rescued.size());
+    const Eigen::VectorXd zr = stack(z_resc);
+    run([&](Filter& f, StepForm form) { return f.update(rescued, zr, form); }, false);
+    std::vector<size_t> still;
+    for (size_t j = 0; j < left.size(); ++j)
+      if (!taken[j]) still.push_back(left[j]);
+    left.swap(still);
+  }
+  rep->ransac_rejected = static_cast<long>(left.size());
+  std::sort(used.begin(), used.end());
+  return used;
 }
 
 MapDecisions Tracker::manage(long frame, const std::vector<FeatureCandidate>& candidates) {

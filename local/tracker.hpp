@@ -14,12 +14,18 @@
 #include "common/camera.hpp"
 #include "local/lockstep.hpp"
 #include "local/map_management.hpp"
+#include "local/one_point_ransac.hpp"
 
 namespace srslam {
 
 struct TrackerOptions {
   double gate_probability = 0.999;  // χ²(2) gate on each innovation against its 2×2 block
   int min_matched_for_tracked = 6;  // a frame is tracked when at least this many were used
+  // 1-point RANSAC after the gate (the video front end's matches can be wrong; the synthetic
+  // datasets' outliers are left to the gate, as their regression figures were measured).
+  bool one_point_ransac = false;
+  OnePointRansacOptions ransac;
+  uint64_t ransac_seed = 1;  // combined with the frame index: every frame's draw is repeatable
   MapManagementOptions map;
 };
 
@@ -35,6 +41,10 @@ struct TrackerFrameReport {
   FrameMatchReport matches;  // state features searched for and used
   long measured = 0;         // targets in the update, known points included
   long gated_out = 0;        // found but rejected by the χ² gate
+  long ransac_rejected = 0;  // passed the gate, then outside the consensus and not rescued
+  long rescued = 0;          // high-innovation inliers taken in the second update
+  int hypotheses = 0;
+  long hypothesis_failures = 0;  // one-match updates the filter refused (counted, then skipped)
   bool tracked = false;      // at least min_matched_for_tracked used
   MapDecisions decisions;    // what manage() did (after refusals were dropped)
 };
@@ -52,8 +62,10 @@ class Tracker {
   // Ids of the targets of the last predict_targets, in order.
   const std::vector<long>& target_ids() const { return target_ids_; }
   // Gate, update and record the matches. `seen` must be what predict_targets was given (or a
-  // subset of it).
-  TrackerFrameReport update(long frame, const FrameObservations& seen);
+  // subset of it). `searched`: the features that were looked for (a front end with a budget
+  // does not search every one); null means every feature predicted in the image. Only those
+  // count as attempts for the map manager's deletion rule.
+  TrackerFrameReport update(long frame, const FrameObservations& seen, const std::vector<long>* searched = nullptr);
   // Map decisions from `candidates` (pixels where features could start), applied in lockstep.
   MapDecisions manage(long frame, const std::vector<FeatureCandidate>& candidates);
 
@@ -74,6 +86,12 @@ class Tracker {
   void fail(size_t f, const std::string& why);
   // refusable: a feature operation that a filter may decline without being broken.
   void run(const LockstepOperation& op, bool refusable, bool* refused = nullptr);
+  // The reference's predictions, with predictable = every filter still going could predict it.
+  PredictedMeasurements predict_in_every_filter(const std::vector<MeasurementTarget>& targets);
+  // The consensus step: updates with the low-innovation inliers, then with the rescued ones;
+  // returns the indices of `chosen` that were used.
+  std::vector<size_t> update_by_consensus(long frame, const std::vector<size_t>& chosen,
+                                          const std::vector<Eigen::Vector2d>& z, TrackerFrameReport* rep);
 
   std::vector<Filter*> filters_;
   std::vector<size_t> order_;  // preferred reference first

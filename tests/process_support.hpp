@@ -4,6 +4,7 @@
 // can also kill it mid-run.
 #include <fcntl.h>
 #include <spawn.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -34,12 +35,14 @@ inline pid_t spawn_process(const std::string& binary, const std::vector<std::str
   return spawned == 0 ? pid : -1;
 }
 
-// Waits for `pid`; returns waitpid's status, or -1 when waiting failed.
-inline int wait_for_process(pid_t pid) {
+// Waits for `pid`; returns waitpid's status, or -1 when waiting failed. `usage`, when given,
+// receives the child's own resource use (ru_maxrss: its peak resident set, in kB).
+inline int wait_for_process(pid_t pid, struct rusage* usage = nullptr) {
   int status = 0;
   pid_t waited = 0;
+  struct rusage ignored;
   do {
-    waited = waitpid(pid, &status, 0);
+    waited = wait4(pid, &status, 0, usage ? usage : &ignored);
   } while (waited < 0 && errno == EINTR);
   return waited == pid ? status : -1;
 }

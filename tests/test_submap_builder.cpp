@@ -9,47 +9,17 @@
 
 #include "datasets/synthetic_world.hpp"
 #include "local/submap_builder.hpp"
+#include "tests/builder_runs.hpp"
 
 namespace srslam {
 namespace {
 
-struct BuiltRun {
-  std::vector<Submap> submaps;
-  long tracked = 0;
-};
-
-// Feeds a synthetic dataset to a builder; `blank` frames get no observations.
+// The run of `srslam run`'s noise (0.5 px); `blank` frames get no observations.
 BuiltRun build(const Dataset& data, SubmapBuilderOptions o, const std::set<long>& blank = {}) {
   o.filter_options.sigma_pixel_px = 0.5;
-  const PinholeRadTanCamera camera(data.calibration);
-  SubmapBuilder b(camera, o);
-  const StampedPose& g0 = data.groundtruth[0];
-  const SE3 T_W_B0(SO3(g0.orientation.toRotationMatrix()), g0.position);
-  std::vector<KnownPoint> known;
-  std::set<long> known_ids;
-  for (const Landmark& k : data.known_points) {
-    known.push_back({k.id, T_W_B0.inverse() * k.position});
-    known_ids.insert(k.id);
-  }
-  b.start(0, g0.timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), known);
-  BuiltRun run;
-  for (long f = 0; f < static_cast<long>(data.groundtruth.size()); ++f) {
-    FrameObservations seen;
-    std::vector<FeatureCandidate> cand;
-    if (!blank.count(f)) {
-      const auto [lo, hi] = data.observations_of_frame(f);
-      for (size_t i = lo; i < hi; ++i) {
-        seen[data.observations[i].landmark_id] = data.observations[i].uv;
-        if (!known_ids.count(data.observations[i].landmark_id))
-          cand.push_back({data.observations[i].landmark_id, data.observations[i].uv});
-      }
-    }
-    run.tracked += b.process(f, data.groundtruth[static_cast<size_t>(f)].timestamp_s, seen, cand).tracker.tracked;
-    for (Submap& s : b.take_closed()) run.submaps.push_back(std::move(s));
-  }
-  b.finish();
-  for (Submap& s : b.take_closed()) run.submaps.push_back(std::move(s));
-  return run;
+  BuilderFeed feed;
+  feed.blank = blank;
+  return run_builder(data, o, feed);
 }
 
 Dataset loop_data(long frames, uint64_t seed) {

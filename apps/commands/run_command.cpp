@@ -15,7 +15,10 @@ void add_run_command(CLI::App& app) {
   auto print_config = std::make_shared<bool>(false);
   auto resume_dir = std::make_shared<std::string>();
   CLI::App* sub = app.add_subcommand("run", "Track a dataset with submaps and close loops; write trajectory, map, summary");
-  sub->add_option("--input", o->input_dir, "Dataset folder (the on-disk format of `srslam simulate`)");
+  sub->add_option("--input", o->input_dir,
+                  "Dataset folder (the on-disk format of `srslam simulate`), video file, image folder, TUM or EuRoC layout");
+  sub->add_option("--calib", o->calib_path, "Calibration file for a video input (default: the layout's calib.yaml)");
+  sub->add_option("--fps", o->fps, "Frame rate of a video input (replaces the container's timestamps)");
   sub->add_option("--out", o->out_dir, "Output folder");
   sub->add_option("--gt", o->gt_path, "Ground truth (TUM) to evaluate against; default: the dataset's own");
   sub->add_option("--config", o->config_path, "YAML file of tunables (see --print-config)");

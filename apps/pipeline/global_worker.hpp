@@ -2,6 +2,12 @@
 // The global layer beside the tracker (ARCHITECTURE.md): closed submaps go into a queue that
 // a thread of its own feeds to the GlobalMapper, so the tracker never waits for a solve. In
 // deterministic mode the same calls are made inline, in the same order, at each submap close.
+//
+// Schedule: the mapper solves the Sim(3) pose graph at every submap; the joining problem is
+// solved after an update that accepted a loop, and once more when the run ends. On the thread,
+// a join that is due while more submaps are already queued waits until the queue is drained
+// (it would be stale at once, and the layer must not fall behind the tracker); inline, it runs
+// at once, so deterministic runs make the same solves in the same order.
 #include <condition_variable>
 #include <deque>
 #include <mutex>
@@ -9,26 +15,37 @@
 #include <vector>
 
 #include "global/global_mapper.hpp"
+#include "global/submap_joiner.hpp"
 
 namespace srslam {
 
 class GlobalWorker {
  public:
-  GlobalWorker(const GlobalMapperOptions& options, bool inline_mode);
+  GlobalWorker(const GlobalMapperOptions& options, const JoiningOptions& joining, bool inline_mode);
   ~GlobalWorker();
   GlobalWorker(const GlobalWorker&) = delete;
   GlobalWorker& operator=(const GlobalWorker&) = delete;
 
   void submit(Submap submap);
-  // Waits for the queue to drain and the thread to stop; the mapper is then safe to read.
+  // Waits for the queue to drain, solves the final join and stops the thread; the mapper and
+  // the joiner are then safe to read.
   const GlobalMapper& finish();
+  const SubmapJoiner& joiner() const { return joiner_; }
   const std::vector<GlobalUpdate>& updates() const { return updates_; }
 
  private:
   void loop();
+  // The mapper, then the joiner, for one submap; `more_queued`: a join that is due waits.
+  void process(Submap submap, bool more_queued);
+  void join_now();
+  void stop_thread();  // after draining the queue
 
   GlobalMapper mapper_;
+  SubmapJoiner joiner_;
+  bool joining_enabled_;  // joining_max_iterations 0 turns the joining off
   bool inline_;
+  bool join_due_ = false;
+  bool finished_ = false;
   std::vector<GlobalUpdate> updates_;
   std::deque<Submap> queue_;
   std::mutex mutex_;

@@ -73,6 +73,12 @@ std::vector<Key> keys() {
       SRSLAM_INT("loop_max_candidates_per_submap", global.max_candidates_per_submap, ""),
       SRSLAM_DOUBLE("loop_chi2_probability", global.pose_graph.chi2_gate_probability, "loop edge gate"),
       SRSLAM_DOUBLE("odometry_log_scale_sigma", global.odometry_log_scale_sigma, "configured scale prior"),
+      SRSLAM_INT("video_max_measured_features", video.max_measured_features, "per-frame budget of active searches"),
+      SRSLAM_DOUBLE("video_min_ncc", video.search.min_ncc, "a match needs at least this NCC"),
+      SRSLAM_DOUBLE("video_max_search_radius_px", video.search.max_search_radius_px, "search ellipses are clipped"),
+      SRSLAM_DOUBLE("ransac_inlier_threshold_px", local.tracker.ransac.inlier_threshold_px, "1-point RANSAC support"),
+      SRSLAM_INT("joining_max_iterations", joining.solver.max_iterations, "LM steps of the joining problem; 0: not run"),
+      SRSLAM_INT("outputs_from_joining", outputs_from_joining, "1: trajectory.txt and map.ply from the final join"),
       SRSLAM_INT("fault_update_failure_every", local.filter_options.inject_update_failure_every,
                  "testing: every n-th filter update fails its downdate and recovers; 0: never"),
       SRSLAM_DOUBLE("fault_nan_observation_fraction", faults.nan_observation_fraction,
@@ -88,6 +94,26 @@ std::vector<Key> keys() {
 PipelineConfig read_pipeline_config(const std::string& path) {
   PipelineConfig c;
   c.local.filter_options.sigma_pixel_px = 0.5;  // the synthetic datasets' noise
+  return read_pipeline_config(path, c);
+}
+
+PipelineConfig video_pipeline_defaults() {
+  PipelineConfig c;
+  c.local.filter_options.sigma_pixel_px = 1.0;
+  c.local.filter_options.motion.sigma_acc_mps2 = 4.0;
+  c.local.filter_options.motion.sigma_alpha_radps2 = 6.0;
+  c.local.filter_options.initial_inverse_depth_per_m = 1.0;
+  c.local.filter_options.sigma_inverse_depth_per_m = 1.0;
+  c.local.tracker.one_point_ransac = true;  // real matches can be wrong
+  // Finer cells than the synthetic default (4 × 3): real views are textured unevenly (the lab
+  // wall's lower third is plain floor), and a feature per 4 × 3 cell would leave fewer features
+  // than the manager wants in view.
+  c.local.tracker.map.grid_cols = 6;
+  c.local.tracker.map.grid_rows = 4;
+  return c;
+}
+
+PipelineConfig read_pipeline_config(const std::string& path, PipelineConfig c) {
   ConfigReader reader(path);
   for (const Key& k : keys()) {
     try {

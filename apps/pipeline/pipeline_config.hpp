@@ -4,7 +4,9 @@
 #include <string>
 
 #include "global/global_mapper.hpp"
+#include "global/submap_joining.hpp"
 #include "local/submap_builder.hpp"
+#include "local/video_front_end.hpp"
 
 namespace srslam {
 
@@ -16,11 +18,20 @@ struct RunFaultOptions {
 struct PipelineConfig {
   SubmapBuilderOptions local;
   GlobalMapperOptions global;
+  VideoFrontEndOptions video;  // video and image-sequence inputs only
+  JoiningOptions joining;  // the joining problem after accepted loops and at the end
   RunFaultOptions faults;
+  bool outputs_from_joining = false;  // trajectory.txt and map.ply from the final join, not the pose graph
 };
 
 // Defaults for an empty path. Throws InputError naming the file and key of the first problem.
 PipelineConfig read_pipeline_config(const std::string& path);
+// The same, starting from `defaults` instead of the synthetic datasets' ones.
+PipelineConfig read_pipeline_config(const std::string& path, PipelineConfig defaults);
+
+// The defaults of a video or image-sequence input: the anchors' published values (Civera et
+// al. 2010: σ_px = 1, ρ0 = 1, σ_ρ = 1; SceneLib: 4 m/s², 6 rad/s² at 30 Hz) and 1-point RANSAC.
+PipelineConfig video_pipeline_defaults();
 
 // The keys and their defaults as a YAML document (README and `--print-config`).
 std::string default_pipeline_config_yaml();

@@ -15,6 +15,7 @@
 #include "apps/pipeline/pipeline_config.hpp"
 #include "apps/pipeline/progress_bar.hpp"
 #include "apps/pipeline/run_manifest.hpp"
+#include "apps/pipeline/video_run_loop.hpp"
 #include "apps/plots/gnuplot.hpp"
 #include "common/alignment.hpp"
 #include "common/atomic_file.hpp"
@@ -153,34 +154,50 @@ int run_slam(const RunOptions& o) {
   const auto t_start = Clock::now();
   if (o.input_dir.empty()) throw InputError("run: --input is required");
   if (o.out_dir.empty()) throw InputError("run: --out is required");
-  PipelineConfig cfg = read_pipeline_config(o.config_path);
-  const Dataset data = read_dataset(o.input_dir);
-  const Trajectory gt = !o.gt_path.empty() ? read_tum_trajectory(o.gt_path) : data.groundtruth;
+  // A video or an image sequence goes through the video front end (apps/pipeline/video_run_loop.hpp).
+  const bool video = !is_observation_dataset(o.input_dir);
+  VideoInput vin;
+  if (video) vin = open_video_input(o.input_dir, o.calib_path, o.fps);
+  PipelineConfig cfg = video ? read_pipeline_config(o.config_path, video_pipeline_defaults())
+                             : read_pipeline_config(o.config_path);
+  Dataset data;
+  if (video)
+    data.calibration = vin.calibration;
+  else
+    data = read_dataset(o.input_dir);
+  const Trajectory gt = !o.gt_path.empty() ? read_tum_trajectory(o.gt_path) : video ? vin.groundtruth : data.groundtruth;
   if (o.single_map) cfg.local.single_map = true;
   if (o.no_loop_closure) cfg.global.max_candidates_per_submap = 0;
   // The filter's OpenMP regions are small: one thread for them, the other core for the global
   // layer. Results do not depend on it (tested), and --deterministic fixes it anyway.
   omp_set_num_threads(1);
   cfg.global.pose_graph.threads = 1;
+  cfg.joining.solver.threads = 1;
 
   const std::string out = o.out_dir, submap_dir = o.out_dir + "/submaps";
   ensure_directory(out);
   ensure_directory(submap_dir);
+  if (o.resume && video)
+    throw InputError(out + ": --resume works on observation datasets only so far (a video run's patch templates are not in its submap files)");
   if (!o.resume) write_run_manifest(o);
   nlohmann::json summary;
   summary["completed"] = false;  // until the end: a run that dies says so
   summary["input"] = o.input_dir;
   write_file_atomically(out + "/summary.json", summary.dump(2) + "\n");
 
-  const long frames = o.max_frames > 0 ? std::min<long>(o.max_frames, static_cast<long>(data.groundtruth.size()))
-                                       : static_cast<long>(data.groundtruth.size());
+  long frames = o.max_frames > 0 ? std::min<long>(o.max_frames, static_cast<long>(data.groundtruth.size()))
+                                 : static_cast<long>(data.groundtruth.size());
+  if (video) {  // what the container announces, for the progress bar; the count is the loop's
+    const long n = vin.source->info().frame_count;
+    frames = o.max_frames > 0 && (n < 0 || o.max_frames < n) ? o.max_frames : std::max(0L, n);
+  }
   const PinholeRadTanCamera camera(data.calibration);
   const WorldStart ws = world_start(data);
   std::set<long> known_ids;
   for (const KnownPoint& k : ws.known_in_base) known_ids.insert(k.id);
 
   SubmapBuilder builder(camera, cfg.local);
-  GlobalWorker worker(cfg.global, o.deterministic);
+  GlobalWorker worker(cfg.global, cfg.joining, o.deterministic);
   std::vector<SubmapFrames> submap_frames_list;
   std::vector<Submap> ends;  // end poses and links, for the open-loop chain (features dropped)
   // A closed submap goes to the outputs' lists and the global layer; `store` writes it first,
@@ -214,10 +231,19 @@ int run_slam(const RunOptions& o) {
   ProgressBar progress(frames, o.progress && stderr_is_terminal());
   std::vector<double> frame_ms;
   long tracked = 0;
-  if (frames > 0 && first_frame == 0) builder.start(0, data.groundtruth[0].timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
+  double last_timestamp_s = 0;
+  if (video) {
+    const VideoLoopResult v = run_video_frames(vin, camera, builder, cfg.video, cfg.local.tracker.map, o.max_frames,
+                                               store, progress, &frame_ms);
+    frames = v.frames;
+    tracked = v.frames_tracked;
+    last_timestamp_s = v.last_timestamp_s;
+    summary["front_end"] = video_loop_json(v);
+  }
+  if (!video && frames > 0 && first_frame == 0) builder.start(0, data.groundtruth[0].timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
                                 ws.known_in_base);
   long nan_observations_injected = 0;
-  for (long f = first_frame; f < frames; ++f) {
+  for (long f = first_frame; !video && f < frames; ++f) {
     const auto t0 = Clock::now();
     const auto [lo, hi] = data.observations_of_frame(f);
     FrameObservations seen;
@@ -239,14 +265,24 @@ int run_slam(const RunOptions& o) {
   }
   builder.finish();
   store(builder.take_closed());
-  tracked = builder.frames_tracked();  // a resumed run's count includes the replayed submaps
+  if (!video) tracked = builder.frames_tracked();  // a resumed run's count includes the replayed submaps
   progress.finish();
   const GlobalMapper& mapper = worker.finish();
 
-  // Trajectories: after the global layer, and the odometry chain before any loop closure.
-  std::map<long, Sim3> bases, chain;
+  // Trajectories: after the global layer, and the odometry chain before any loop closure. The
+  // outputs are the pose graph's unless `outputs_from_joining` is set: the joined answer is
+  // measured worse on the regression loops (README, "Submap joining": the hand-off velocity is
+  // not linked between submaps yet), so it is written beside them as trajectory_joined.txt. A
+  // base the join skipped (unusable record) keeps its pose-graph estimate.
+  const JoinedMap& joined = worker.joiner().last();
+  const bool use_joined = joined.usable && cfg.outputs_from_joining;
+  std::map<long, Sim3> graph_bases, chain;
   for (long id : mapper.base_ids())
-    if (const auto T = mapper.base_pose(id)) bases[id] = *T;
+    if (const auto T = mapper.base_pose(id)) graph_bases[id] = *T;
+  std::map<long, Sim3> joined_bases = graph_bases;
+  if (joined.usable)
+    for (const auto& [id, T] : joined.solve.bases) joined_bases[id] = T;
+  std::map<long, Sim3> bases = use_joined ? joined_bases : graph_bases;
   Sim3 T = Sim3();
   for (const Submap& s : ends) {
     chain[s.id] = T;
@@ -254,12 +290,20 @@ int run_slam(const RunOptions& o) {
   }
   const Trajectory est = trajectory_from_bases(submap_frames_list, bases, ws.T_W_B0);
   const Trajectory open_loop = trajectory_from_bases(submap_frames_list, chain, ws.T_W_B0);
+  const Trajectory pose_graph = trajectory_from_bases(submap_frames_list, graph_bases, ws.T_W_B0);
+  const Trajectory joined_trajectory =
+      joined.usable ? trajectory_from_bases(submap_frames_list, joined_bases, ws.T_W_B0) : Trajectory();
   write_tum_trajectory(out + "/trajectory.txt", est);
+  if (joined.usable) write_tum_trajectory(out + "/trajectory_joined.txt", joined_trajectory);
   write_tum_trajectory(out + "/trajectory_open_loop.txt", open_loop);
 
   std::vector<PlyPoint> ply;
   const Sim3 W = Sim3::from_se3(ws.T_W_B0);
-  for (const WorldLandmark& l : mapper.world_landmarks()) ply.push_back({W * l.position_world, l.id, 0});
+  if (use_joined) {
+    for (const JoinedLandmark& l : joined.landmarks) ply.push_back({W * l.position_world, l.id, 0});
+  } else {
+    for (const WorldLandmark& l : mapper.world_landmarks()) ply.push_back({W * l.position_world, l.id, 0});
+  }
   std::vector<Eigen::Vector3d> base_positions;
   for (const auto& [id, Tb] : bases) {
     base_positions.push_back((W * Tb).translation());
@@ -307,15 +351,40 @@ int run_slam(const RunOptions& o) {
   summary["mode"] = o.single_map ? "single_map" : "submaps";
   summary["deterministic"] = o.deterministic;
   summary["loop_closure"] = !o.no_loop_closure;
-  summary["joining"] = "not run: the trajectory and map come from the Sim(3) pose graph";
+  // The joining problem (global/submap_joiner.hpp): solved after accepted loops and once at the
+  // end; the figures of the last solve are the final one's. A failed solve is an event: counted,
+  // logged, and the pose graph's answer is used.
+  const SubmapJoinerStats& js = worker.joiner().stats();
+  const JoiningResult& jr = joined.solve;
+  summary["joining"] = {{"runs", js.runs},
+                        {"failures", js.failures},
+                        {"ms_total", js.total_ms},
+                        {"ms_max", js.max_ms},
+                        {"status", js.runs > 0 ? to_string(jr.status) : "not run"},
+                        {"used_for_outputs", use_joined},
+                        {"initial_cost", jr.initial_cost},
+                        {"final_cost", jr.final_cost},
+                        {"iterations", jr.iterations},
+                        {"landmarks", static_cast<long>(joined.landmarks.size())},
+                        {"split_landmarks", joined.split_landmarks},
+                        {"submaps_with_end_pose", jr.submaps_with_end_pose},
+                        {"submaps_marginalised", jr.submaps_marginalised},
+                        {"skipped_submaps", static_cast<long>(jr.skipped_submap_ids.size())}};
+  nlohmann::json chi2 = nlohmann::json::array();
+  for (const auto& [id, c] : jr.submap_chi2)
+    chi2.push_back({{"submap", id}, {"chi2", c}, {"rows", joined.submap_rows.count(id) ? joined.submap_rows.at(id) : 0}});
+  summary["joining"]["submap_chi2"] = chi2;  // per submap at the final solution, beside its R's rows
   if (!gt.empty() && frames > 0) {
     // Only the part of the truth the run covered (--max-frames), so the path length is ours.
-    const double t_end = data.groundtruth[static_cast<size_t>(frames - 1)].timestamp_s + 1e-6;
+    const double t_end = (video ? last_timestamp_s : data.groundtruth[static_cast<size_t>(frames - 1)].timestamp_s) + 1e-6;
     Trajectory covered;
     for (const StampedPose& p : gt)
       if (p.timestamp_s <= t_end) covered.push_back(p);
     summary["ate"] = metrics_to_json(evaluate_trajectory(covered, est, {}));
     summary["ate_open_loop"] = metrics_to_json(evaluate_trajectory(covered, open_loop, {}));
+    // The pose graph's trajectory (equal to `ate` unless outputs_from_joining), and the joined one.
+    summary["ate_pose_graph"] = metrics_to_json(evaluate_trajectory(covered, pose_graph, {}));
+    if (joined.usable) summary["ate_joined"] = metrics_to_json(evaluate_trajectory(covered, joined_trajectory, {}));
   }
   write_plots(out, est.empty() ? Trajectory() : gt, est, open_loop, base_positions, loop_segments, frame_ms);
   const double wall_s = std::chrono::duration<double>(Clock::now() - t_start).count();
@@ -325,8 +394,9 @@ int run_slam(const RunOptions& o) {
   std::printf("run: %ld frames (%ld tracked), %zu submaps, %ld loops closed, %.1f frames/s", frames, tracked,
               submap_frames_list.size(), st.loops_closed, summary["fps"].get<double>());
   if (summary.contains("ate"))
-    std::printf(", ATE %.3f m (%.2f %% of the path; open loop %.3f m)", summary["ate"]["ate_rmse"].get<double>(),
-                summary["ate"]["ate_percent_of_path"].get<double>(), summary["ate_open_loop"]["ate_rmse"].get<double>());
+    std::printf(", ATE %.3f m (%.2f %% of the path; pose graph %.3f m, open loop %.3f m)",
+                summary["ate"]["ate_rmse"].get<double>(), summary["ate"]["ate_percent_of_path"].get<double>(),
+                summary["ate_pose_graph"]["ate_rmse"].get<double>(), summary["ate_open_loop"]["ate_rmse"].get<double>());
   std::printf("\n");
   return 0;
 }

@@ -6,7 +6,9 @@
 namespace srslam {
 
 struct RunOptions {
-  std::string input_dir;    // an on-disk dataset (README, "On-disk dataset format")
+  std::string input_dir;    // an on-disk dataset, or a video / image folder / TUM / EuRoC layout
+  std::string calib_path;   // video inputs: overrides the layout's calibration
+  double fps = 0;           // video inputs: > 0 replaces the container's rate and timestamps
   std::string out_dir;
   std::string gt_path;      // optional; else the dataset's own groundtruth.txt is the truth
   std::string config_path;  // optional YAML of tunables

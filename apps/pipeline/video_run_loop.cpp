@@ -1,0 +1,115 @@
+#include "apps/pipeline/video_run_loop.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+
+#include "apps/pipeline/frame_prefetcher.hpp"
+#include "common/calibration_io.hpp"
+#include "common/error.hpp"
+#include "datasets/layout_sources.hpp"
+
+namespace srslam {
+
+bool is_observation_dataset(const std::string& path) {
+  return std::filesystem::is_regular_file(std::filesystem::path(path) / "observations.txt");
+}
+
+VideoInput open_video_input(const std::string& path, const std::string& calib_path, double fps) {
+  VideoInput in;
+  FrameSourceOptions so;
+  so.fps = fps;
+  in.source = open_frame_source(path, so);
+  const SourceInfo& info = in.source->info();
+  std::string from;
+  if (!calib_path.empty()) {
+    in.calibration = read_calibration(calib_path);
+    from = calib_path;
+  } else if (info.calibration) {
+    in.calibration = *info.calibration;
+    from = info.calibration_path;
+  } else if (std::filesystem::is_regular_file(std::filesystem::path(path).parent_path() / "calib.yaml")) {
+    // A video file given directly: the calibration beside it, as in a video folder.
+    from = (std::filesystem::path(path).parent_path() / "calib.yaml").string();
+    in.calibration = read_calibration(from);
+  } else {
+    throw InputError(path + ": no calibration in this layout or beside the file; give one with --calib FILE");
+  }
+  if (in.calibration.width != info.image_size.width || in.calibration.height != info.image_size.height)
+    throw InputError(from + ": calibration is " + std::to_string(in.calibration.width) + "x" +
+                     std::to_string(in.calibration.height) + " but the frames of " + path + " are " +
+                     std::to_string(info.image_size.width) + "x" + std::to_string(info.image_size.height));
+  if (info.fps > 0) in.calibration.fps = info.fps;
+  if (info.groundtruth_format == GroundTruthFormat::tum) in.groundtruth = read_tum_trajectory(info.groundtruth_path);
+  if (info.groundtruth_format == GroundTruthFormat::euroc_csv)
+    in.groundtruth = read_euroc_groundtruth(info.groundtruth_path);
+  return in;
+}
+
+nlohmann::json video_loop_json(const VideoLoopResult& v) {
+  const VideoFrameStats& t = v.totals;
+  return {{"frames_updated", v.frames_updated},
+          {"truncated", v.truncated},
+          {"predicted_in_image", t.predicted_in_image},
+          {"searched", t.searched},
+          {"found", t.found},
+          {"warp_refused", t.warp_refused},
+          {"warp_unavailable", t.warp_unavailable},
+          {"detected", t.detected},
+          {"gated_out", v.gated_out},
+          {"ransac_rejected", v.ransac_rejected},
+          {"ransac_rescued", v.rescued},
+          {"ransac_hypotheses", v.hypotheses},
+          {"ransac_hypothesis_failures", v.hypothesis_failures}};
+}
+
+VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& camera, SubmapBuilder& builder,
+                                 const VideoFrontEndOptions& options, const MapManagementOptions& map_options,
+                                 long max_frames, const std::function<void(std::vector<Submap>)>& store,
+                                 ProgressBar& progress, std::vector<double>* frame_ms) {
+  using Clock = std::chrono::steady_clock;
+  VideoLoopResult out;
+  VideoFrontEnd front(camera, options, map_options);
+  FramePrefetcher frames(*in.source, max_frames);
+  std::vector<bool> tracked;
+  const auto keep = [&](std::vector<Submap> closed) {
+    // The frames of a submap that ended as lost do not count as tracked.
+    for (const Submap& s : closed)
+      if (s.closed_by_lost_track)
+        for (long f = std::max(0L, s.first_frame); f <= s.last_frame && f < static_cast<long>(tracked.size()); ++f)
+          tracked[static_cast<size_t>(f)] = false;
+    if (!closed.empty()) store(std::move(closed));
+  };
+  Frame f;
+  while (frames.next(&f)) {
+    const auto t0 = Clock::now();
+    if (out.frames == 0) builder.start(f.index, f.timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), {});
+    VideoFrameResult r = front.process(builder, f.index, f.timestamp_s, f.gray);
+    tracked.push_back(r.report.tracker.tracked);
+    out.frames_updated += r.report.tracker.tracked;
+    out.gated_out += r.report.tracker.gated_out;
+    out.ransac_rejected += r.report.tracker.ransac_rejected;
+    out.rescued += r.report.tracker.rescued;
+    out.hypotheses += r.report.tracker.hypotheses;
+    out.hypothesis_failures += r.report.tracker.hypothesis_failures;
+    VideoFrameStats& t = out.totals;
+    t.predicted_in_image += r.stats.predicted_in_image;
+    t.searched += r.stats.searched;
+    t.found += r.stats.found;
+    t.warp_refused += r.stats.warp_refused;
+    t.warp_unavailable += r.stats.warp_unavailable;
+    t.detected += r.stats.detected;
+    keep(std::move(r.closed));
+    ++out.frames;
+    out.last_timestamp_s = f.timestamp_s;
+    frame_ms->push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    progress.update(out.frames, "submap " + std::to_string(builder.current_submap_id()));
+  }
+  builder.finish();
+  keep(builder.take_closed());
+  out.truncated = in.source->truncated();
+  for (bool b : tracked) out.frames_tracked += b;
+  return out;
+}
+
+}  // namespace srslam

@@ -1,0 +1,53 @@
+#pragma once
+// The per-frame loop of `srslam run` on a video or an image sequence: frames from a source
+// (decoded on their own thread), through the video front end and the submap builder; closed
+// submaps go to the caller, which owns the global layer and the outputs.
+#include <functional>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "apps/pipeline/progress_bar.hpp"
+#include "common/submap.hpp"
+#include "common/trajectory_io.hpp"
+#include "datasets/frame_source.hpp"
+#include "local/video_front_end.hpp"
+
+namespace srslam {
+
+// True when PATH is an on-disk dataset of observations (README, "On-disk dataset format")
+// rather than something a frame source reads.
+bool is_observation_dataset(const std::string& path);
+
+struct VideoInput {
+  std::unique_ptr<FrameSource> source;
+  CameraIntrinsics calibration;
+  Trajectory groundtruth;  // the layout's own (TUM, EuRoC, rendered), empty when it has none
+};
+
+// Opens PATH as a frame source. The calibration is `calib_path` when given, else the layout's
+// own, else calib.yaml beside a video file; a calibration whose size differs from the frames is an error (InputError naming both).
+VideoInput open_video_input(const std::string& path, const std::string& calib_path, double fps);
+
+struct VideoLoopResult {
+  long frames = 0;
+  // Frames the filter updated with at least min_matched_for_tracked features, in a submap that
+  // did not end as lost.
+  long frames_tracked = 0;
+  long frames_updated = 0;  // the same without the lost-submap condition
+  double last_timestamp_s = 0;
+  bool truncated = false;  // the video stopped decoding before its announced end
+  VideoFrameStats totals;  // summed over the frames
+  long ransac_rejected = 0, rescued = 0, gated_out = 0, hypotheses = 0, hypothesis_failures = 0;
+};
+
+// The front end's counters for summary.json (`front_end`).
+nlohmann::json video_loop_json(const VideoLoopResult& result);
+
+VideoLoopResult run_video_frames(VideoInput& input, const PinholeRadTanCamera& camera, SubmapBuilder& builder,
+                                 const VideoFrontEndOptions& options, const MapManagementOptions& map_options,
+                                 long max_frames, const std::function<void(std::vector<Submap>)>& store,
+                                 ProgressBar& progress, std::vector<double>* frame_ms);
+
+}  // namespace srslam
