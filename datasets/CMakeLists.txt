@@ -9,5 +9,8 @@ add_library(srslam_datasets
   synthetic_paths.cpp
   synthetic_world.cpp
   visibility.cpp
+  texture_bank.cpp
+  render_world.cpp
+  render_dataset.cpp
 )
 target_link_libraries(srslam_datasets PUBLIC srslam_common)
