@@ -1,0 +1,48 @@
+// The rendered loop end to end: `srslam run` on a rendered video of the textured room (the
+// video front end: detection, warped-patch active search, 1-point RANSAC, submaps), evaluated
+// against the render's exact ground truth. Procedural textures, so the test does not depend on
+// ../shared. Asserted: ≥ 97 % of frames tracked and ATE ≤ 1 % of the path (open loop: appearance
+// loop closure is not written yet, so no loop is closed here).
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "apps/pipeline/run_pipeline.hpp"
+#include "datasets/render_dataset.hpp"
+#include "tests/test_support.hpp"
+
+namespace srslam {
+namespace {
+
+class RenderedLoop : public TempDirTest {};
+
+TEST_F(RenderedLoop, TracksTheRenderedRoomWithinOnePercentOfThePath) {
+  RenderDatasetOptions r;
+  r.frames = 600;
+  r.seed = 1;
+  r.procedural_textures_only = true;
+  const std::string data = (dir_ / "room").string();
+  const RenderDatasetReport rep = write_rendered_dataset(data, r);
+  ASSERT_EQ(rep.frames, 600);
+  RunOptions o;
+  o.input_dir = data;
+  o.out_dir = (dir_ / "out").string();
+  o.deterministic = true;
+  o.progress = false;
+  ASSERT_EQ(run_slam(o), 0);
+  std::ifstream in(o.out_dir + "/summary.json");
+  const nlohmann::json s = nlohmann::json::parse(in);
+  EXPECT_TRUE(s["completed"].get<bool>());
+  EXPECT_EQ(s["frames"].get<long>(), 600);
+  const double tracked = static_cast<double>(s["frames_tracked"].get<long>()) / 600.0;
+  const double ate_percent = s["ate"]["ate_percent_of_path"].get<double>();
+  std::printf("rendered loop: %.1f %% of frames tracked, %ld submaps, ATE %.3f m (%.2f %% of %.1f m)\n",
+              100 * tracked, s["submaps"].get<long>(), s["ate"]["ate_rmse"].get<double>(), ate_percent,
+              rep.path_length_m);
+  EXPECT_GE(tracked, 0.97);
+  EXPECT_LE(ate_percent, 1.0);
+}
+
+}  // namespace
+}  // namespace srslam
