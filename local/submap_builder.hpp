@@ -4,11 +4,13 @@
 // next one (ARCHITECTURE.md, "Hand-off"; Piniés & Tardós 2008).
 //
 // Hand-off. The new base is the current camera pose, so in the new submap the camera starts
-// at the identity with zero uncertainty. It inherits the velocities and the visible XYZ
-// features, re-expressed in the new base by an unscented change of frame over [features |
-// camera]: X' = R_cᵀ(X − r_c) with (R_c, r_c) the uncertain camera, so their covariance carries
-// the camera's uncertainty. Inverse-depth features are not inherited; the map manager starts
-// them again, under the same ids, in the new submap.
+// at the identity with zero uncertainty. It inherits the velocities and the features matched
+// in the last frame, re-expressed in the new base by an unscented change of frame over
+// [features | camera]: an XYZ point becomes X' = R_cᵀ(X − r_c) with (R_c, r_c) the uncertain
+// camera, so their covariance carries the camera's uncertainty; an inverse-depth feature keeps
+// its ρ, its anchor moves like a point and its ray rotates, so the depth information it has
+// gathered survives. Only the inherited XYZ points' prior is subtracted from the export (see
+// below).
 //
 // Not counting the shared information twice (ALGORITHM.md §9). A closed submap exports the
 // information its own measurements added: Λ_lik = Λ_post − Λ_prior, where Λ_post is the
