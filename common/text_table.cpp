@@ -1,6 +1,5 @@
 #include "common/text_table.hpp"
 
-#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -16,9 +15,10 @@ bool parse_number_fields(const std::string& line, std::vector<double>* values, s
   std::string token;
   while (in >> token) {
     char* end = nullptr;
-    errno = 0;
+    // errno is not consulted: glibc sets ERANGE for an inexact subnormal too, which is a
+    // finite number the writer may have printed; overflow comes back as ±inf.
     const double v = std::strtod(token.c_str(), &end);
-    if (end != token.c_str() + token.size() || errno == ERANGE || !std::isfinite(v)) {
+    if (end != token.c_str() + token.size() || !std::isfinite(v)) {
       *bad_token = token;
       return false;
     }

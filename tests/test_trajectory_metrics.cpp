@@ -151,11 +151,14 @@ TEST(TrajectoryIo, RoundTripIsExactAndCommentsAreSkipped) {
 }
 
 // Found by fuzz_trajectory: a timestamp the reader accepts (any finite value) overflowed the
-// writer's line buffer, and the truncated line did not read back.
+// writer's line buffer, and the truncated line did not read back. Later (CI, session 3): the
+// smallest subnormal was written as 4.9406564584124654e-324, which strtod flags ERANGE, and the
+// reader refused its own output.
 TEST(TrajectoryIo, ExtremeFiniteValuesReadBack) {
   Trajectory t(2);
   t[0].timestamp_s = -1.7976931348623157e308;
   t[0].position = Eigen::Vector3d(-1.7976931348623157e308, -2.2250738585072014e-308, 0.0);
+  t[1].position = Eigen::Vector3d(4.9406564584124654e-324, -1e-310, 2.2250738585072009e-308);
   t[1].timestamp_s = 1e301;
   const std::string dir = std::filesystem::temp_directory_path() / ("srslam_tum_big_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
