@@ -18,7 +18,7 @@ option(SRSLAM_FUZZ "Build the libFuzzer targets in tests/fuzz (clang; implies SR
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d features2d flann)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d features2d flann highgui)
 find_package(Ceres 2.1 REQUIRED)
 # The global layer's solver contract is SPARSE_NORMAL_CHOLESKY through SuiteSparse: without it
 # Ceres would silently fall back to a dense or Eigen solver, so refuse to configure.

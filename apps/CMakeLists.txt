@@ -12,6 +12,8 @@ add_library(srslam_apps
   pipeline/run_manifest.cpp
   pipeline/frame_prefetcher.cpp
   pipeline/video_run_loop.cpp
+  pipeline/frame_annotation.cpp
+  pipeline/viz_sinks.cpp
   experiments/nees_experiment.cpp
   experiments/filter_experiment.cpp
   experiments/bench_world.cpp

@@ -12,5 +12,6 @@ add_library(srslam_datasets
   texture_bank.cpp
   render_world.cpp
   render_dataset.cpp
+  mp4_writer.cpp
 )
 target_link_libraries(srslam_datasets PUBLIC srslam_common)

@@ -9,6 +9,7 @@
 
 #include "common/calibration_io.hpp"
 #include "common/error.hpp"
+#include "datasets/mp4_writer.hpp"
 #include "datasets/synthetic_paths.hpp"
 #include "datasets/synthetic_world.hpp"
 
@@ -119,15 +120,7 @@ RenderDatasetReport write_rendered_dataset(const std::string& dir, const RenderD
   const std::string final_path = (fs::path(dir) / "video.mp4").string();
   cv::VideoWriter writer;
   RenderDatasetReport report;
-  for (const char* codec : {"avc1", "mp4v"}) {
-    if (writer.open(partial, cv::CAP_FFMPEG, cv::VideoWriter::fourcc(codec[0], codec[1], codec[2], codec[3]), o.fps,
-                    cv::Size(k.width, k.height), true) &&
-        writer.isOpened()) {
-      report.codec = codec;
-      break;
-    }
-  }
-  if (report.codec.empty()) throw InputError(final_path + ": cv::VideoWriter has neither H.264 (avc1) nor MPEG-4 (mp4v)");
+  report.codec = open_mp4_writer(writer, partial, cv::Size(k.width, k.height), o.fps);
 
   cv::Mat bgr;
   for (size_t f = 0; f < truth.size(); ++f) {
