@@ -9,6 +9,7 @@ add_library(srslam_common
   atomic_file.cpp
   submap_io.cpp
   config.cpp
+  file_storage_open.cpp
   alignment.cpp
   trajectory_metrics.cpp
   chi_squared.cpp

@@ -1,0 +1,48 @@
+#include "common/file_storage_open.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+#include "common/error.hpp"
+
+namespace srslam {
+
+void open_settings_storage(cv::FileStorage& storage, const std::string& path, const std::string& what) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw InputError(path + ": cannot open " + what + ": no such file");
+  if (!std::filesystem::is_regular_file(path, ec)) throw InputError(path + ": cannot open " + what + ": not a regular file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path + ": cannot open " + what);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throw InputError(path + ": cannot read " + what);
+  const size_t nul = text.find('\0');
+  if (nul != std::string::npos)
+    throw InputError(path + ": " + what + " is not a text file (a NUL byte at offset " + std::to_string(nul) + ")");
+  // OpenCV skips a UTF-8 byte order mark before guessing the format; so do we, so that it can
+  // never see an XML header we did not.
+  if (text.compare(0, 3, "\xEF\xBB\xBF") == 0) text.erase(0, 3);
+  const size_t first = text.find_first_not_of(" \t\r\n");
+  if (first != std::string::npos && text[first] == '<')
+    throw InputError(path + ": " + what + " looks like XML, which is not read; write it as YAML or JSON");
+  int format = cv::FileStorage::FORMAT_YAML;
+  if (first != std::string::npos && text[first] == '{') {
+    // OpenCV takes JSON only when '{' is the very first byte and the format is left to it.
+    text.erase(0, first);
+    format = cv::FileStorage::FORMAT_AUTO;
+  }
+  bool opened = false;
+  try {
+    // From memory: the bytes checked are the bytes parsed, even if the file changes meanwhile.
+    opened = storage.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | format);
+  } catch (const cv::Exception& e) {
+    throw InputError(path + ": not a valid YAML/JSON " + what + " (OpenCV: " + e.err + ")");
+  } catch (const std::exception& e) {
+    // OpenCV's parser lets some damaged input out as a standard exception: std::length_error
+    // for "%YAML:1.0\n :".
+    throw InputError(path + ": not a valid YAML/JSON " + what + " (OpenCV: " + e.what() + ")");
+  }
+  if (!opened) throw InputError(path + ": cannot open " + what);
+}
+
+}  // namespace srslam

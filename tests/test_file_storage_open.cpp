@@ -1,0 +1,79 @@
+// Settings files reach cv::FileStorage only as YAML or JSON text: the input that crashed
+// OpenCV's XML parser (fuzz_calibration, session 4) and the other refusals each give one
+// InputError naming the file; YAML and JSON still parse.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "common/error.hpp"
+#include "common/file_storage_open.hpp"
+
+namespace srslam {
+namespace {
+
+namespace fs = std::filesystem;
+
+class SettingsStorage : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("srslam_storage_" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string write(const std::string& name, const std::string& bytes) {
+    const std::string path = (dir_ / name).string();
+    std::ofstream(path, std::ios::binary) << bytes;
+    return path;
+  }
+  // The message of the InputError open_settings_storage throws, or "" when it opens.
+  std::string refusal(const std::string& path) {
+    cv::FileStorage storage;
+    try {
+      open_settings_storage(storage, path, "test file");
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "";
+  }
+  fs::path dir_;
+};
+
+TEST_F(SettingsStorage, CrashingXmlHeaderIsRefusedBeforeOpenCv) {
+  const std::string path = write("crash.yaml", std::string("<?xml vern=\0", 12));
+  const std::string m = refusal(path);
+  EXPECT_NE(m.find(path), std::string::npos) << m;
+  EXPECT_NE(m.find("NUL byte at offset 11"), std::string::npos) << m;
+}
+
+TEST_F(SettingsStorage, XmlIsRefusedByName) {
+  const std::string path = write("c.xml", "\n  <?xml version=\"1.0\"?>\n<opencv_storage><fx>1</fx></opencv_storage>\n");
+  EXPECT_NE(refusal(path).find("looks like XML"), std::string::npos);
+  // Behind a byte order mark, which OpenCV skips before it guesses the format.
+  const std::string bom = write("bom.yaml", "\xEF\xBB\xBF<?xml version=\"1.0\"?>\n<opencv_storage/>\n");
+  EXPECT_NE(refusal(bom).find("looks like XML"), std::string::npos);
+}
+
+TEST_F(SettingsStorage, MissingAndFolderAreRefused) {
+  EXPECT_NE(refusal((dir_ / "none.yaml").string()).find("no such file"), std::string::npos);
+  EXPECT_NE(refusal(dir_.string()).find("not a regular file"), std::string::npos);
+}
+
+TEST_F(SettingsStorage, YamlAndJsonParse) {
+  cv::FileStorage yaml;
+  open_settings_storage(yaml, write("a.yaml", "%YAML:1.0\nfx: 412.5\n"), "test file");
+  EXPECT_EQ(static_cast<double>(yaml["fx"]), 412.5);
+  cv::FileStorage json;
+  open_settings_storage(json, write("a.json", "  {\"fx\": 7.25}\n"), "test file");
+  EXPECT_EQ(static_cast<double>(json["fx"]), 7.25);
+}
+
+TEST_F(SettingsStorage, DamagedYamlIsAnInputError) {
+  const std::string path = write("bad.yaml", "%YAML:1.0\n :");
+  const std::string m = refusal(path);
+  EXPECT_NE(m.find(path), std::string::npos) << m;
+}
+
+}  // namespace
+}  // namespace srslam
