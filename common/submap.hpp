@@ -50,7 +50,8 @@ struct SubmapAppearance {
 };
 
 struct Submap {
-  static constexpr uint32_t kFormatVersion = 2;  // 2: run counters
+  // 2: run counters; 3: the hand-off velocities in the export (exports_*_velocity)
+  static constexpr uint32_t kFormatVersion = 3;
 
   long id = 0;                   // also the id of its base
   long previous_id = -1;         // odometry link; -1 for the first one or after a lost track
@@ -62,15 +63,35 @@ struct Submap {
 
   std::vector<SubmapFeature> features;
 
+  // The camera's velocities [v (3) | ω (3)] in the camera frame, v in base units per second,
+  // at the close (the next submap starts from them) and, for a submap that inherited them, at
+  // its start. They are part of the export because they carry information from one submap to
+  // the next (the constant-velocity model): the joining links "end of i = start of i + 1".
+  bool exports_end_velocity = false;
+  Eigen::Matrix<double, 6, 1> end_velocity = Eigen::Matrix<double, 6, 1>::Zero();
+  bool exports_start_velocity = false;
+  Eigen::Matrix<double, 6, 1> start_velocity = Eigen::Matrix<double, 6, 1>::Zero();
+
   // Square-root information of what this submap's own measurements added (ALGORITHM.md §9),
   // over the exported error vector
-  //   e = [δX_1 … δX_m (3 each, `features` order) | δr (3) | δφ (3)],
-  //   X_true = X̂ + δX,  r_true = r̂ + δr,  R_true = R̂·Exp(δφ),
+  //   e = [δX_1 … δX_m (3 each, `features` order) | δr (3) | δφ (3)
+  //        | δv_end δω_end (6, if exports_end_velocity) | δv_start δω_start (6, if exports_start_velocity)],
+  //   X_true = X̂ + δX,  r_true = r̂ + δr,  R_true = R̂·Exp(δφ),  v_true = v̂ + δv,  ω_true = ω̂ + δω,
   // where (R̂, r̂) is end_pose_base: the position error is additive in the base frame and the
   // rotation error is on the right, the filter's own convention (ALGORITHM.md §1). A residual
-  // "estimate minus model", [X̂ − X; r̂ − r; Log(Rᵀ R̂)], has the same information to first
-  // order. Upper triangular, one row per kept direction (rows ≤ columns).
+  // "estimate minus model", [X̂ − X; r̂ − r; Log(Rᵀ R̂); v̂ − v; ω̂ − ω], has the same information
+  // to first order. Upper triangular, one row per kept direction (rows ≤ columns). A record
+  // without velocities (both flags false) has the 3m + 6 columns of format 2.
   Eigen::MatrixXd sqrt_information;
+  // R·(μ_lik − μ_post), one per row of R (or empty: zero). The exported estimates are the
+  // filter's posterior means (what the map shows), but once the inherited prior is subtracted
+  // the information is a likelihood, whose mean differs on the inherited block; the whitened
+  // residual is R·e + sqrt_information_offset.
+  Eigen::VectorXd sqrt_information_offset;
+  Eigen::Index exported_columns() const {
+    return 3 * static_cast<Eigen::Index>(features.size()) + 6 + (exports_end_velocity ? 6 : 0) +
+           (exports_start_velocity ? 6 : 0);
+  }
   long null_directions_dropped = 0;  // directions removed by the rank-revealing factor
 
   SubmapHandoff handoff;

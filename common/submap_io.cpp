@@ -202,7 +202,12 @@ void write_payload(Writer& w, const Submap& s) {
     w.f64s(f.position_base.data(), 3);
     w.u8(f.inherited ? 1 : 0);
   }
+  w.u8(s.exports_end_velocity ? 1 : 0);
+  w.f64s(s.end_velocity.data(), 6);
+  w.u8(s.exports_start_velocity ? 1 : 0);
+  w.f64s(s.start_velocity.data(), 6);
   w.matrix(s.sqrt_information);
+  w.matrix(s.sqrt_information_offset);
   w.i64(s.null_directions_dropped);
 
   const SubmapHandoff& h = s.handoff;
@@ -252,7 +257,12 @@ Submap read_payload(Reader& r) {
     r.f64s("features", f.position_base.data(), 3);
     f.inherited = r.boolean("features.inherited");
   }
+  s.exports_end_velocity = r.boolean("exports_end_velocity");
+  r.f64s("end_velocity", s.end_velocity.data(), 6);
+  s.exports_start_velocity = r.boolean("exports_start_velocity");
+  r.f64s("start_velocity", s.start_velocity.data(), 6);
   r.matrix("sqrt_information", s.sqrt_information);
+  r.vector("sqrt_information_offset", s.sqrt_information_offset);
   s.null_directions_dropped = r.i64("null_directions_dropped");
 
   SubmapHandoff& h = s.handoff;

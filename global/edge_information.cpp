@@ -1,5 +1,7 @@
 #include "global/edge_information.hpp"
 
+#include "global/submap_joining.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -107,8 +109,9 @@ int robust_upper_cholesky(const Matrix7d& A, Matrix7d* S) {
 
 OdometryInformation odometry_sqrt_information(const Submap& submap, const OdometryWeighting& weighting) {
   OdometryInformation out;
+  // The record's hand-off velocities (if exported) are marginalised first: [features | pose].
   const Matrix6d lambda_e = marginal_end_pose_information(
-      submap.sqrt_information, static_cast<long>(submap.features.size()), weighting.relative_regularisation,
+      joining_factor(submap, true, false, false), static_cast<long>(submap.features.size()), weighting.relative_regularisation,
       &out.marginalisation);
 
   Matrix7d lambda = Matrix7d::Zero();

@@ -11,7 +11,8 @@
 // One submap's residual, e = "estimate minus model", in the record's error ordering
 // (common/submap.hpp):
 //   e = [X̂_j − T_W_Bi⁻¹·X_j  (j in `features` order) | r̂ − r_h | Log(R_hᵀ·R̂)],
-// whitened as R·e with R = sqrt_information. T⁻¹·X is the Sim3 inverse action, scale
+// whitened as R·e + b with R = sqrt_information and b = sqrt_information_offset (the
+// likelihood's mean, common/submap.hpp). T⁻¹·X is the Sim3 inverse action, scale
 // included: the features are in base i's own (monocular, arbitrary) units.
 //
 // The end pose and the scale. (R̂, r̂) = end_pose_base is the camera at the close, which is
@@ -21,12 +22,26 @@
 // origin in base i's units, which is exactly what r̂ measures; R_rel = R_iᵀR_next, which is
 // what R̂ measures; and s_next/s_i, the ratio of the two submaps' units, which the filter does
 // not observe (its end pose says nothing about the next submap's scale). So r_h = t_rel,
-// R_h = R_rel and the relative scale is simply not part of this residual: it is fixed by the
-// landmarks the two submaps share (the hand-off features), expressed in both unit systems.
-// Note r_h depends on s_i (base i's units) but not on s_next.
+// R_h = R_rel, and the relative scale is not measured by the end pose but known: the hand-off
+// is a rigid change of frame, so the next submap works in this one's units and s_next/s_i = 1.
+// One more row holds it, log(s_i/s_next)/σ with σ = handoff_log_scale_sigma (tiny). Leaving
+// it free (format 2) let the join spend the shared landmarks on a scale the single filter never
+// had (tests/test_joining_matches_single_filter.cpp: with the row, the end camera's covariance
+// went from e^0.32 to e^0.094 of the single filter's, its estimate from 0.96 σ to 0.77 σ). Monocular scale drift is still
+// correctable at a loop: it lives in each submap's exported information (its weak direction),
+// not in the units. A link after a lost track does not exist (previous_id = −1), so a fresh
+// start keeps a free scale. Note r_h depends on s_i (base i's units) but not on s_next.
 //
 // No next base (the last submap, or one whose successor started after a lost track): the
 // end-pose columns are marginalised out of RᵀR first, and only the feature part is used.
+//
+// The hand-off velocity (the constant-velocity model's v, ω) carries information from one
+// submap to the next, so it is a variable of the problem: one 6-double block per link
+// i → next, u = [s_i·v | ω] in world units (camera axes), shared by submap i's end-velocity
+// rows [v̂_end − u_v/s_i ; ω̂_end − u_ω] and the next submap's start-velocity rows
+// [v̂_start − u_v/s_next ; ω̂_start − u_ω] (its export has had the inherited velocity prior
+// subtracted, local/submap_builder.hpp). Velocity columns without a partner in the problem are
+// marginalised like the end pose.
 //
 // Loops need no terms of their own: a verified loop means two submaps observed the same
 // feature ids, and those are one landmark variable here, so every accepted loop edge of the
@@ -72,6 +87,11 @@ struct JoiningOptions {
   double parameter_tolerance = 1e-10;
   double gradient_tolerance = 1e-12;
   BaseFreedom base_freedom = BaseFreedom::kSim3;
+  // σ of the hand-off's log-scale row log(s_i/s_next) (see the header): the hand-off is a rigid
+  // change of frame, so the units do not change and this is a constraint, held softly only to
+  // keep the problem a least-squares one. ≤ 0: no row, the relative scale left to the shared
+  // landmarks and velocities (what format 2 did).
+  double handoff_log_scale_sigma = 1e-6;
   // The gauge of the part holding this id; other parts keep their lowest id. Default: lowest.
   std::optional<long> fixed_base;
   // Landmark covariances from ceres::Covariance (sparse QR) at the solution.
@@ -92,6 +112,8 @@ struct JoiningResult {
   std::string message;
   std::map<long, Sim3> bases;                  // every submap that took part
   std::map<long, Eigen::Vector3d> landmarks;   // every feature id of those submaps
+  // The hand-off velocity u = [s·v | ω] of each velocity link, keyed by the earlier submap's id.
+  std::map<long, Eigen::Matrix<double, 6, 1>> link_velocities;
   std::map<long, Eigen::Matrix3d> landmark_covariances;  // when asked for and computable
   bool covariances_computed = false;
   std::vector<long> fixed_base_ids;            // the gauge of each connected part
@@ -106,6 +128,7 @@ struct JoiningResult {
 
   long submaps_with_end_pose = 0;  // residual includes the end pose to a next base
   long submaps_marginalised = 0;   // no next base: end pose marginalised out
+  long velocity_links = 0;         // hand-offs whose velocity is a shared variable
   long ambiguous_links = 0;        // a second submap naming the same previous_id (ignored link)
   long landmarks_initialised_from_submap = 0;  // no (finite) initial landmark was given
   std::vector<long> skipped_submap_ids;        // no initial base, bad shape or non-finite data
@@ -126,12 +149,30 @@ JoiningResult join_submaps(const std::vector<Submap>& submaps, const std::map<lo
 // empty matrix for a wrong shape or non-finite input.
 Eigen::MatrixXd marginalise_end_pose(const Eigen::MatrixXd& sqrt_information, long num_features);
 
+// The same for any set of columns: the upper factor over the columns with keep[c] true (in
+// their order) of the Schur complement that marginalises the others. Empty for a wrong shape
+// or non-finite input.
+Eigen::MatrixXd marginalise_columns(const Eigen::MatrixXd& sqrt_information, const std::vector<bool>& keep);
+
+// The factor a record contributes: its exported R with the end pose marginalised unless
+// with_next, the end velocity unless end_link (which needs with_next) and the start velocity
+// unless start_link. Columns: [features | end pose? | end velocity? | start velocity?]. With all
+// three false it is [features | end pose]'s marginal over the features; with_next only, the
+// [features | end pose] marginal the pose graph uses. Empty for a record of the wrong shape.
+// *offset (if given) gets the record's sqrt_information_offset carried through the same
+// marginalisation, one per row of the result.
+Eigen::MatrixXd joining_factor(const Submap& submap, bool with_next, bool end_link, bool start_link,
+                               Eigen::VectorXd* offset = nullptr);
+
 // The residual of one submap as a Ceres cost (exposed for the Jacobian tests). Parameter
-// blocks in order: base i (8), the next base (8, only when with_next), then one landmark (3)
-// per feature in `features` order. sqrt_information has 3m + 6 columns with a next base, 3m
-// without. Jacobians are analytic in the tangent and handed over in ambient form
+// blocks in order: base i (8), the next base (8, only when with_next), the link velocity to
+// the next (6, only when end_link), the link velocity from the previous (6, only when
+// start_link), then one landmark (3) per feature in `features` order. sqrt_information has the
+// columns of joining_factor(submap, with_next, end_link, start_link). Jacobians are analytic in the tangent and handed over in ambient form
 // (J_tangent·MinusJacobian), exact because the residual ignores the quaternion's norm.
 ceres::CostFunction* make_submap_joining_cost(const Submap& submap, const Eigen::MatrixXd& sqrt_information,
-                                              bool with_next);
+                                              bool with_next, bool end_link = false, bool start_link = false,
+                                              double handoff_log_scale_sigma = 0.0,
+                                              const Eigen::VectorXd& offset = Eigen::VectorXd());
 
 }  // namespace srslam

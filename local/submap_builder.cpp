@@ -19,6 +19,13 @@ namespace srslam {
 
 namespace {
 
+// The start velocity's copy in the state: two static XYZ-shaped map entries [v_s] and [ω_s]
+// that never move (map entries do not) and are never measured (the tracker skips negative
+// ids), so at the close the filter still holds their joint covariance with everything else.
+constexpr long kStartVelocityId = -1;
+constexpr long kStartAngularVelocityId = -2;
+bool is_start_velocity(long id) { return id == kStartVelocityId || id == kStartAngularVelocityId; }
+
 // Index of each id in a layout.
 std::map<long, size_t> entry_index(const MapLayout& layout) {
   std::map<long, size_t> m;
@@ -63,13 +70,14 @@ void SubmapBuilder::start(long frame, double timestamp_s, const Eigen::Vector3d&
   FilterState x0 = resting_start(&P0);
   x0.x.segment<3>(kCamVel) = v;
   x0.x.segment<3>(kCamAngVel) = w;
-  open_submap(frame, -1, x0, P0, {}, Eigen::MatrixXd());
+  open_submap(frame, -1, x0, P0, {}, Eigen::MatrixXd(), Eigen::VectorXd());
   fresh_start_ = true;
   last_timestamp_s_ = timestamp_s;
 }
 
 bool SubmapBuilder::open_submap(long first_frame, long previous_id, const FilterState& x0, const Eigen::MatrixXd& P0,
-                                std::vector<long> inherited_ids, const Eigen::MatrixXd& inherited_prior) {
+                                std::vector<long> inherited_ids, const Eigen::MatrixXd& inherited_prior,
+                                const Eigen::VectorXd& inherited_prior_mean) {
   submap_id_ = next_id_++;
   current_ = Submap();
   current_.id = submap_id_;
@@ -78,6 +86,9 @@ bool SubmapBuilder::open_submap(long first_frame, long previous_id, const Filter
   current_.last_frame = first_frame - 1;
   inherited_ids_ = std::move(inherited_ids);
   inherited_prior_ = inherited_prior;
+  inherited_prior_mean_ = inherited_prior_mean;
+  start_velocity_in_state_ = false;
+  for (const MapEntry& e : x0.layout.entries) start_velocity_in_state_ = start_velocity_in_state_ || is_start_velocity(e.id);
   filter_ = make_filter(options_.filter, camera_, options_.filter_options);
   try {
     filter_->initialise(x0, P0);
@@ -152,8 +163,8 @@ BuilderFrameReport SubmapBuilder::step(long frame, double timestamp_s, const Tra
 
   untracked_run_ = rep.tracker.tracked ? 0 : untracked_run_ + 1;
   const bool lost = untracked_run_ >= options_.lost_after_untracked_frames;
-  const bool full = !options_.single_map &&
-                    static_cast<long>(filter_->state().layout.entries.size()) >= options_.max_features;
+  const long features = static_cast<long>(filter_->state().layout.entries.size()) - (start_velocity_in_state_ ? 2 : 0);
+  const bool full = !options_.single_map && features >= options_.max_features;
   if (lost || full) {
     close_submap(lost);
     rep.closed = true;
@@ -202,6 +213,7 @@ void SubmapBuilder::close_submap(bool lost) {
   std::vector<long> ids;
   const std::set<long> inherited(inherited_ids_.begin(), inherited_ids_.end());
   for (const MapEntry& e : post->state().layout.entries) {
+    if (is_start_velocity(e.id)) continue;
     SubmapFeature f;
     f.id = e.id;
     f.position_base = post->state().x.segment<3>(e.offset);
@@ -209,7 +221,16 @@ void SubmapBuilder::close_submap(bool lost) {
     s.features.push_back(f);
     ids.push_back(e.id);
   }
-  s.sqrt_information = export_sqrt_information(*post, ids, &s.null_directions_dropped);
+  const FilterState& ps = post->state();
+  s.exports_end_velocity = options_.export_handoff_velocity;
+  s.end_velocity = ps.x.segment<6>(ps.layout.camera_offset() + kCamVel);
+  s.exports_start_velocity = start_velocity_in_state_;
+  if (start_velocity_in_state_) {
+    const std::map<long, size_t> index = entry_index(ps.layout);
+    s.start_velocity.head<3>() = ps.x.segment<3>(ps.layout.entries[index.at(kStartVelocityId)].offset);
+    s.start_velocity.tail<3>() = ps.x.segment<3>(ps.layout.entries[index.at(kStartAngularVelocityId)].offset);
+  }
+  s.sqrt_information = export_sqrt_information(*post, ids, &s.null_directions_dropped, &s.sqrt_information_offset);
   null_dropped_total_ += s.null_directions_dropped;
 
   if (lost) {
@@ -273,8 +294,35 @@ bool SubmapBuilder::open_from_handoff(const SubmapHandoff& h, long first_frame, 
     }
   }
   if (x0.layout.state_dim() != n) return false;
-  const Eigen::MatrixXd P0 = h.sqrt_covariance.transpose() * h.sqrt_covariance;
-  return open_submap(first_frame, previous_id, x0, P0, inherited, select(P0, xyz_rows));
+  const Eigen::MatrixXd P = h.sqrt_covariance.transpose() * h.sqrt_covariance;
+  const auto rows_of = [](const Eigen::VectorXd& x, const std::vector<Eigen::Index>& rows) {
+    Eigen::VectorXd out(static_cast<Eigen::Index>(rows.size()));
+    for (size_t a = 0; a < rows.size(); ++a) out(static_cast<Eigen::Index>(a)) = x(rows[a]);
+    return out;
+  };
+  if (!options_.export_handoff_velocity)
+    return open_submap(first_frame, previous_id, x0, P, inherited, select(P, xyz_rows), rows_of(x0.x, xyz_rows));
+  // The start velocity's copy goes in after the inherited features: x' = A·x, P' = A·P·Aᵀ, its
+  // two entries exact copies of the camera's v and ω (so P' is semidefinite, like the pose
+  // rows that are exactly zero).
+  const Eigen::Index m = n - kCameraDim;
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(n + 6, n);
+  A.topLeftCorner(m, m).setIdentity();
+  A.block(m, m + kCamVel, 6, 6).setIdentity();
+  A.bottomRightCorner(kCameraDim, kCameraDim).setIdentity();
+  for (const long id : {kStartVelocityId, kStartAngularVelocityId}) {
+    MapEntry e;
+    e.id = id;
+    e.kind = MapEntryKind::xyz;
+    e.offset = x0.layout.map_dim();
+    x0.layout.entries.push_back(e);
+  }
+  x0.x = A * h.mean;
+  const Eigen::MatrixXd P0 = A * P * A.transpose();
+  // The prior whose information the export subtracts: everything inherited in the coordinates
+  // the export uses, [inherited XYZ points | v_s ω_s].
+  for (Eigen::Index a = 0; a < 6; ++a) xyz_rows.push_back(m + a);
+  return open_submap(first_frame, previous_id, x0, P0, inherited, select(P0, xyz_rows), rows_of(x0.x, xyz_rows));
 }
 
 void SubmapBuilder::resume_after(const Submap& last) {
@@ -293,7 +341,7 @@ void SubmapBuilder::resume_after(const Submap& last) {
   // the next submap started afresh, at rest.
   Eigen::MatrixXd P0;
   const FilterState x0 = resting_start(&P0);
-  open_submap(first, -1, x0, P0, {}, Eigen::MatrixXd());
+  open_submap(first, -1, x0, P0, {}, Eigen::MatrixXd(), Eigen::VectorXd());
   fresh_start_ = true;
 }
 
@@ -311,7 +359,7 @@ void SubmapBuilder::start_afresh(long first_frame) {
   // A lost track starts again at the next frame: no link, nothing inherited, the camera at rest.
   Eigen::MatrixXd P0;
   const FilterState x0 = resting_start(&P0);
-  open_submap(first_frame, -1, x0, P0, {}, Eigen::MatrixXd());
+  open_submap(first_frame, -1, x0, P0, {}, Eigen::MatrixXd(), Eigen::VectorXd());
   fresh_start_ = true;
   Submap& last = closed_.back();
   last.handoff = SubmapHandoff();
@@ -399,14 +447,18 @@ void SubmapBuilder::hand_off(const std::vector<long>& visible, FilterState* x0, 
 }
 
 Eigen::MatrixXd SubmapBuilder::export_sqrt_information(const Filter& post, const std::vector<long>& ids,
-                                                       long* dropped) const {
+                                                       long* dropped, Eigen::VectorXd* offset) const {
   const FilterState& st = post.state();
   const std::map<long, size_t> index = entry_index(st.layout);
   std::vector<Eigen::Index> cols;
   for (long id : ids)
     for (Eigen::Index c : columns_of(st.layout.entries[index.at(id)])) cols.push_back(c);
   const Eigen::Index cam = st.layout.camera_offset();
-  for (Eigen::Index i = 0; i < 6; ++i) cols.push_back(cam + i);  // r, δφ; velocities marginalised
+  const Eigen::Index camera_columns = options_.export_handoff_velocity ? kCameraDim : 6;
+  for (Eigen::Index i = 0; i < camera_columns; ++i) cols.push_back(cam + i);  // r, δφ (v, ω) at the close
+  if (start_velocity_in_state_)
+    for (const long id : {kStartVelocityId, kStartAngularVelocityId})
+      for (Eigen::Index c : columns_of(st.layout.entries[index.at(id)])) cols.push_back(c);
   const Eigen::Index n = static_cast<Eigen::Index>(cols.size());
   const Eigen::MatrixXd P = select(post.covariance(), cols);
 
@@ -418,8 +470,10 @@ Eigen::MatrixXd SubmapBuilder::export_sqrt_information(const Filter& post, const
     if (ep.eigenvalues()(i) > 1e-14 * pmax) inv(i) = 1.0 / ep.eigenvalues()(i);
   Eigen::MatrixXd Lambda = ep.eigenvectors() * inv.asDiagonal() * ep.eigenvectors().transpose();
 
-  // Minus the prior on the inherited features still present: the marginal of the hand-off prior.
+  // Minus the prior on what was inherited and is still present: the marginal of the hand-off
+  // prior over those features and the start velocity.
   std::vector<Eigen::Index> pos_in_export, pos_in_prior;
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(n);
   for (size_t k = 0; k < ids.size(); ++k) {
     const auto it = std::find(inherited_ids_.begin(), inherited_ids_.end(), ids[k]);
     if (it == inherited_ids_.end()) continue;
@@ -427,6 +481,13 @@ Eigen::MatrixXd SubmapBuilder::export_sqrt_information(const Filter& post, const
     for (int a = 0; a < 3; ++a) {
       pos_in_export.push_back(3 * static_cast<Eigen::Index>(k) + a);
       pos_in_prior.push_back(3 * j + a);
+    }
+  }
+  if (start_velocity_in_state_) {
+    const Eigen::Index inherited_rows = 3 * static_cast<Eigen::Index>(inherited_ids_.size());
+    for (Eigen::Index a = 0; a < 6; ++a) {
+      pos_in_export.push_back(n - 6 + a);
+      pos_in_prior.push_back(inherited_rows + a);
     }
   }
   if (!pos_in_prior.empty()) {
@@ -440,6 +501,15 @@ Eigen::MatrixXd SubmapBuilder::export_sqrt_information(const Filter& post, const
     for (size_t a = 0; a < pos_in_export.size(); ++a)
       for (size_t b = 0; b < pos_in_export.size(); ++b)
         Lambda(pos_in_export[a], pos_in_export[b]) -= L0(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b));
+    // The likelihood's mean is not the posterior's: Λ_lik·μ_lik = Λ_post·μ_post − Λ_prior·μ_prior,
+    // so in the export's error coordinates (about μ_post) μ_lik − μ_post = −Λ_lik⁺·g with
+    // g = Λ_prior·(μ_prior − μ_post) on the inherited rows. Left out, the joined problem pulls the
+    // shared block back towards the prior's mean a second time.
+    Eigen::VectorXd d(static_cast<Eigen::Index>(pos_in_prior.size()));
+    for (size_t a = 0; a < pos_in_prior.size(); ++a)
+      d(static_cast<Eigen::Index>(a)) = inherited_prior_mean_(pos_in_prior[a]) - st.x(cols[static_cast<size_t>(pos_in_export[a])]);
+    const Eigen::VectorXd Ld = L0 * d;
+    for (size_t a = 0; a < pos_in_export.size(); ++a) g(pos_in_export[a]) = Ld(static_cast<Eigen::Index>(a));
   }
 
   // Rank-revealing square root: R = D^½ Vᵀ over the kept directions, then QR to upper form.
@@ -452,9 +522,14 @@ Eigen::MatrixXd SubmapBuilder::export_sqrt_information(const Filter& post, const
   Eigen::MatrixXd Rt(static_cast<Eigen::Index>(keep.size()), n);
   for (size_t k = 0; k < keep.size(); ++k)
     Rt.row(static_cast<Eigen::Index>(k)) = std::sqrt(el.eigenvalues()(keep[k])) * el.eigenvectors().col(keep[k]).transpose();
+  *offset = Eigen::VectorXd();
   if (Rt.rows() == 0) return Eigen::MatrixXd(0, n);
   Eigen::HouseholderQR<Eigen::MatrixXd> qr(Rt);
   Eigen::MatrixXd R = qr.matrixQR().topRows(std::min(Rt.rows(), n)).triangularView<Eigen::Upper>();
+  // R·(μ_lik − μ_post) = −R·(RᵀR)⁺·g = −(R·Rᵀ)⁻¹·R·g (R has full row rank: its rows are the kept
+  // directions).
+  *offset = -(R * R.transpose()).ldlt().solve(R * g);
+  if (!offset->allFinite()) offset->setZero(R.rows());
   return R;
 }
 

@@ -9,18 +9,26 @@
 // [features | camera]: an XYZ point becomes X' = R_cᵀ(X − r_c) with (R_c, r_c) the uncertain
 // camera, so their covariance carries the camera's uncertainty; an inverse-depth feature keeps
 // its ρ, its anchor moves like a point and its ray rotates, so the depth information it has
-// gathered survives. Only the inherited XYZ points' prior is subtracted from the export (see
-// below).
+// gathered survives.
 //
 // Not counting the shared information twice (ALGORITHM.md §9). A closed submap exports the
-// information its own measurements added: Λ_lik = Λ_post − Λ_prior, where Λ_post is the
-// posterior information of [features (XYZ) | end pose (r, δφ)] (the velocities marginalised)
-// and Λ_prior the information the submap was given at its start on the inherited features
-// (the marginal of the hand-off prior over those still present at the close). Λ_lik is only
+// information its own measurements added: Λ_lik = Λ_post − Λ_prior over
+//   [features (XYZ) | end pose (r, δφ) | end velocity (v, ω) | start velocity (v_s, ω_s)],
+// Λ_post the posterior information of that vector and Λ_prior the information the submap was
+// given at its start on what it inherited: the XYZ features still present at the close and the
+// start velocity (the marginal of the hand-off prior over them). The start velocity is no longer
+// in the camera block at the close (the motion model moved it on), so an inherited submap keeps
+// a copy of it in the state: two static XYZ-shaped entries with negative ids, exact copies of
+// v and ω at the start, which the tracker never measures (local/tracker.cpp) and map entries
+// never move; the filter then carries their correlation with everything to the close. The
+// global layer makes "end velocity of i = start velocity of i + 1" one variable
+// (global/submap_joining.hpp). A submap that inherited nothing (the first, or after a lost
+// track) keeps its start prior in the export: it is nobody else's information. Λ_lik is only
 // semidefinite, and prior and posterior are linearised at different points, so its symmetric
 // eigen-decomposition keeps the directions above a relative threshold and counts the rest.
-// The velocity prior is not subtracted: the velocities are marginalised before the export, and
-// the information they passed to the pose is left in it (a small double count, said here).
+// Still not subtracted: the prior of an inherited inverse-depth feature (in other coordinates
+// than its exported XYZ form; a small double count on those points), and that of an inherited
+// feature deleted before the close.
 #include <Eigen/Core>
 #include <functional>
 #include <memory>
@@ -44,6 +52,10 @@ struct SubmapBuilderOptions {
   double start_sigma_vel_mps = 2.0;
   double start_sigma_angvel_radps = 2.0;
   double export_relative_eigen_floor = 1e-10;  // Λ_lik directions below this × λ_max are dropped
+  // The hand-off velocity in the export (format 3, see above). false: the format-2 export, the
+  // velocities marginalised and their inherited prior left in (a double count); kept only so
+  // that tests/test_joining_matches_single_filter.cpp can show what the velocity link changes.
+  bool export_handoff_velocity = true;
 };
 
 struct BuilderFrameReport {
@@ -114,12 +126,14 @@ class SubmapBuilder {
   BuilderFrameReport step(long frame, double timestamp_s, const TrackStep& track, const CandidateFunction& candidates);
   // false when the filter refuses the start covariance (then nothing changed but the id).
   bool open_submap(long first_frame, long previous_id, const FilterState& x0, const Eigen::MatrixXd& P0,
-                   std::vector<long> inherited_ids, const Eigen::MatrixXd& inherited_prior);
+                   std::vector<long> inherited_ids, const Eigen::MatrixXd& inherited_prior,
+                   const Eigen::VectorXd& inherited_prior_mean);
   FilterState resting_start(Eigen::MatrixXd* P0) const;
   void start_afresh(long first_frame);
   void close_submap(bool lost);
+  // R over the exported columns, and R·(μ_lik − μ_post) in *offset (see Submap).
   Eigen::MatrixXd export_sqrt_information(const Filter& posterior, const std::vector<long>& feature_ids,
-                                          long* dropped) const;
+                                          long* dropped, Eigen::VectorXd* offset) const;
   // The next submap's start from the current filter: state and covariance in the new base.
   void hand_off(const std::vector<long>& visible, FilterState* x0, Eigen::MatrixXd* P0) const;
   // Opens the next submap from a recorded hand-off; false if the filter refuses it.
@@ -135,7 +149,11 @@ class SubmapBuilder {
   long submap_id_ = -1, next_id_ = 0;
   Submap current_;
   std::vector<long> inherited_ids_;
-  Eigen::MatrixXd inherited_prior_;  // covariance of the inherited features at the start (3 each)
+  // Covariance at the start of what was inherited: the XYZ features (3 each, inherited_ids_
+  // order), then the start velocity [v_s ω_s] when start_velocity_in_state_.
+  Eigen::MatrixXd inherited_prior_;
+  Eigen::VectorXd inherited_prior_mean_;  // its mean, same rows
+  bool start_velocity_in_state_ = false;  // the state holds the start velocity's copy (an inherited start)
   std::vector<long> last_matched_;
   int untracked_run_ = 0;
   bool fresh_start_ = true;

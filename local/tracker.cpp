@@ -120,6 +120,11 @@ const PredictedMeasurements& Tracker::predict_targets(const FrameObservations& s
       target_ids_.push_back(p.id);
     }
   predicted_ = predict_in_every_filter(targets);
+  // A negative id is a state entry that is not a feature (the submap builder's copy of its
+  // start velocity, local/submap_builder.hpp): it stays in the state but is never searched for,
+  // measured or counted as an attempt.
+  for (size_t t = 0; t < feature_targets_; ++t)
+    if (target_ids_[t] < 0) predicted_.predictable[t] = false;
   predicted_pixels_.assign(feature_targets_, Eigen::Vector2d::Constant(std::nan("")));
   for (size_t t = 0; t < feature_targets_; ++t)
     if (predicted_.predictable[t]) predicted_pixels_[t] = predicted_.mean.segment<2>(2 * static_cast<Eigen::Index>(t));

@@ -66,8 +66,9 @@ PoseAndMap single_filter_estimate(const Submap& s) {
   PoseAndMap e;
   e.end_camera = s.end_pose_base;
   const Eigen::Index f = 3 * static_cast<Eigen::Index>(s.features.size());
+  const Eigen::Index cols = s.exported_columns();  // the velocities, if any, are marginalised below
   const Eigen::MatrixXd info = s.sqrt_information.transpose() * s.sqrt_information;
-  const Eigen::MatrixXd full = info.ldlt().solve(Eigen::MatrixXd::Identity(f + 6, f + 6));
+  const Eigen::MatrixXd full = info.ldlt().solve(Eigen::MatrixXd::Identity(cols, cols));
   std::vector<Eigen::Index> order;  // record columns in the order [pose | features]
   for (Eigen::Index i = 0; i < 6; ++i) order.push_back(f + i);
   for (std::size_t q = 0; q < s.features.size(); ++q) {
@@ -82,9 +83,10 @@ PoseAndMap single_filter_estimate(const Submap& s) {
 }
 
 // The joined estimate: submaps 0 → 1 → (empty record 2, whose base is the end camera), base 0
-// fixed. The covariance is the inverse of JᵀJ at the solution over [base 1 (7) | base 2 without
-// its scale, which nothing observes (6) | landmarks], mapped to the filter's convention: base 2
-// moves by T·Exp(δ), so its centre moves by s·R·δρ and its rotation by Exp(δφ) on the right.
+// fixed. The covariance is the inverse of JᵀJ at the solution over [base 1 (7) | base 2 (7) |
+// the 0 → 1 hand-off velocity (6) | landmarks], built from the same factors and costs
+// join_submaps uses, mapped to the filter's convention: base 2 moves by T·Exp(δ), so its centre
+// moves by s·R·δρ and its rotation by Exp(δφ) on the right.
 PoseAndMap joined_estimate(const std::vector<Submap>& two, JoiningResult* result) {
   std::vector<Submap> submaps = two;
   Submap end;
@@ -98,8 +100,12 @@ PoseAndMap joined_estimate(const std::vector<Submap>& two, JoiningResult* result
   initial[2] = initial[1] * Sim3::from_se3(two[1].end_pose_base);
   *result = join_submaps(submaps, initial, {}, tight_options());
 
+  // Tangent columns: [base 1 (7) | base 2 (7) | the 0 → 1 link velocity (6, when the submaps
+  // export it) | landmarks].
+  const bool link = result->link_velocities.count(0) > 0;
+  const Eigen::Index vel_cols = link ? 6 : 0;
   std::map<long, Eigen::Index> landmark_col;
-  Eigen::Index n = 13;
+  Eigen::Index n = 14 + vel_cols;
   for (const auto& [id, X] : result->landmarks) {
     landmark_col[id] = n;
     n += 3;
@@ -108,16 +114,30 @@ PoseAndMap joined_estimate(const std::vector<Submap>& two, JoiningResult* result
   for (long k = 0; k < 3; ++k) sim3_to_parameters(result->bases.at(k), base[k].data());
   std::map<long, std::array<double, 3>> point;
   for (const auto& [id, X] : result->landmarks) point[id] = {X.x(), X.y(), X.z()};
+  std::array<double, 6> u{};
+  if (link)
+    for (int a = 0; a < 6; ++a) u[a] = result->link_velocities.at(0)(a);
 
   Eigen::MatrixXd information = Eigen::MatrixXd::Zero(n, n);
   for (long k = 0; k < 2; ++k) {
     const Submap& s = two[static_cast<size_t>(k)];
-    std::unique_ptr<ceres::CostFunction> cost(make_submap_joining_cost(s, s.sqrt_information, true));
-    const Eigen::Index rows = s.sqrt_information.rows();
+    // The factor join_submaps used: submap 0's end velocity and submap 1's start velocity are
+    // the link; submap 1's end velocity leads to the empty record, which has none: marginalised.
+    const bool end_link = link && k == 0, start_link = link && k == 1;
+    Eigen::VectorXd b;
+    const Eigen::MatrixXd L = joining_factor(s, true, end_link, start_link, &b);
+    std::unique_ptr<ceres::CostFunction> cost(
+        make_submap_joining_cost(s, L, true, end_link, start_link, tight_options().handoff_log_scale_sigma, b));
+    const Eigen::Index rows = cost->num_residuals();
     std::vector<const double*> params{base[k].data(), base[k + 1].data()};
     std::vector<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> jac;
     jac.emplace_back(rows, 8);
     jac.emplace_back(rows, 8);
+    if (end_link || start_link) {
+      params.push_back(u.data());
+      jac.emplace_back(rows, 6);
+    }
+    const std::size_t first_landmark = jac.size();
     for (const SubmapFeature& f : s.features) {
       params.push_back(point.at(f.id).data());
       jac.emplace_back(rows, 3);
@@ -127,16 +147,16 @@ PoseAndMap joined_estimate(const std::vector<Submap>& two, JoiningResult* result
     Eigen::VectorXd r(rows);
     EXPECT_TRUE(cost->Evaluate(params.data(), r.data(), jac_ptr.data()));
     Eigen::MatrixXd J = Eigen::MatrixXd::Zero(rows, n);
-    // Bases in the tangent: J_ambient·PlusJacobian. Base 0 is the gauge; base 2's scale is
-    // unobserved (its column is exactly zero) and left out.
+    // Bases in the tangent: J_ambient·PlusJacobian. Base 0 is the gauge. Base 2's scale is seen
+    // only by the hand-off's scale row, which it absorbs when marginalised.
     for (long b = 0; b < 2; ++b) {
       const long id = k + b;
       if (id == 0) continue;
-      const Eigen::MatrixXd Jt = jac[b] * sim3_plus_jacobian(base[id].data());
-      if (id == 1) J.leftCols(7) += Jt;
-      if (id == 2) J.middleCols(7, 6) += Jt.leftCols(6);
+      J.middleCols(7 * (id - 1), 7) += jac[b] * sim3_plus_jacobian(base[id].data());
     }
-    for (std::size_t q = 0; q < s.features.size(); ++q) J.middleCols(landmark_col.at(s.features[q].id), 3) += jac[2 + q];
+    if (end_link || start_link) J.middleCols(14, 6) += jac[2];
+    for (std::size_t q = 0; q < s.features.size(); ++q)
+      J.middleCols(landmark_col.at(s.features[q].id), 3) += jac[first_landmark + q];
     information += J.transpose() * J;
   }
   const Eigen::MatrixXd cov_tangent = information.ldlt().solve(Eigen::MatrixXd::Identity(n, n));
@@ -144,14 +164,15 @@ PoseAndMap joined_estimate(const std::vector<Submap>& two, JoiningResult* result
   PoseAndMap e;
   const Sim3& T_end = result->bases.at(2);
   e.end_camera = SE3(T_end.rotation(), T_end.translation());
-  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(n - 7, n);  // [δr δφ | landmarks] from the tangent
+  const Eigen::Index first_landmark_col = 14 + vel_cols;
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(6 + n - first_landmark_col, n);  // [δr δφ | landmarks]
   A.block<3, 3>(0, 7) = T_end.scale() * T_end.rotation().matrix();
   A.block<3, 3>(3, 10).setIdentity();
-  A.bottomRightCorner(n - 13, n - 13).setIdentity();
+  A.bottomRightCorner(n - first_landmark_col, n - first_landmark_col).setIdentity();
   e.covariance = A * cov_tangent * A.transpose();
   for (const auto& [id, X] : result->landmarks) {
     e.landmarks[id] = X;
-    e.column[id] = landmark_col.at(id) - 7;
+    e.column[id] = landmark_col.at(id) - first_landmark_col + 6;
   }
   return e;
 }
@@ -251,6 +272,7 @@ NoiseLevelResult at_noise(double sigma_px) {
 
   JoiningResult result;
   const PoseAndMap joined = joined_estimate(two, &result);
+  EXPECT_EQ(result.velocity_links, 1) << "the hand-off velocity must be a joining variable";
   EXPECT_EQ(result.status, JoiningStatus::kConverged) << result.message;
   out.agreement = compare(single_filter_estimate(one[0]), joined);
   std::printf("pixel sigma %.5f px, frames [0, %ld): close after frame %ld, %ld inherited (%ld inverse depth at the hand-off), "
@@ -271,35 +293,44 @@ void expect_same_scene(const NoiseLevelResult& a, const NoiseLevelResult& b) {
 }
 
 // A guard at the runs' own noise (0.5 px), NOT the linearisation claim: the bounds are the
-// agreement measured when this test was written (1.12 σ in the estimates, end camera 0.97 σ;
-// covariance within e^0.46 in every direction, end camera e^0.32), with a margin, so that a
-// change that makes the hand-off or the export worse is seen. Why they are not smaller is the
+// agreement measured with the format-3 export (hand-off velocity linked and its prior
+// subtracted, the likelihood's mean offset, the hand-off's scale held): 0.27 σ in the
+// estimates, end camera 0.25 σ; covariance within e^0.43 in every direction, end camera
+// e^0.086 — with a margin, so that a change that makes the hand-off or the export worse is
+// seen. Format 2 measured 1.12 σ (0.97 σ), e^0.46 (e^0.32). Why the rest is not smaller is the
 // next test's subject.
 TEST(JoiningMatchesSingleFilter, AgreesAsMeasuredAtTheRunsNoise) {
   const NoiseLevelResult r = at_noise(0.5);
   ASSERT_GT(r.agreement.landmarks, 20);
   EXPECT_EQ(r.inverse_depth_at_handoff, 0);
-  EXPECT_LT(r.agreement.estimate_sigmas, 1.5);
-  EXPECT_LT(r.agreement.pose_estimate_sigmas, 1.25);
-  EXPECT_LT(r.agreement.covariance_log_ratio, 0.6);
-  EXPECT_LT(r.agreement.pose_covariance_log_ratio, 0.45);
+  EXPECT_LT(r.agreement.estimate_sigmas, 0.4);
+  EXPECT_LT(r.agreement.pose_estimate_sigmas, 0.4);
+  EXPECT_LT(r.agreement.covariance_log_ratio, 0.5);
+  EXPECT_LT(r.agreement.pose_covariance_log_ratio, 0.15);
 }
 
 // The property that could fail, and does (so it is disabled, not loosened; run it with
 // --gtest_also_run_disabled_tests). If the two only differed by linearisation, halving the
 // noise would about halve the differences in σ units. Measured (default filter, seed 3; the
-// scene makes the same decisions at 0.5 and 0.25 px, K = 199, close after frame 114):
-//   0.5 px: 1.12 σ (end camera 0.97 σ), covariance e^0.46;  0.25 px: 0.79 σ (0.63 σ), e^0.41;
-//   0.125 px (K = 196, one inherited feature fewer): 1.56 σ (1.56 σ), e^0.60.
-// What was found (README, "Not counting shared information twice"):
-//   - the velocity prior is not subtracted from the export: with the filter's process noise
-//     ×10 or ×30 (the velocity then carries little from one submap to the next) the end
-//     camera's difference falls to 0.2 σ at 0.5 px, but it still does not shrink with the noise;
-//   - the rest sits in the second submap's features (inherited and new), not in the features
-//     only the first submap holds (those agree to 0.01–0.06 σ); no inverse-depth feature was
-//     inherited here, so the unsubtracted inverse-depth prior is not involved;
-//   - below 0.1 px the filter itself changes regime (different map decisions, and the single
-//     filter's export drops a direction under the export's 1e-10 eigenvalue floor).
+// scene makes the same decisions at 0.5 and 0.25 px, K = 199, close after frame 114; at
+// 0.125 px K = 196 with one inherited feature fewer, so that level is not the same scene):
+//                         estimate (end camera)   covariance (end camera)
+//   format 2, 0.5 px:     1.12 σ (0.97 σ)         e^0.46 (e^0.32)
+//             0.25 px:    0.79 σ (0.63 σ)         e^0.41 (e^0.13)
+//   + velocity link only, 0.5 px: 1.11 σ (0.96 σ), e^0.46 (e^0.32): the velocity prior was
+//     not the main cause;
+//   + hand-off scale row, 0.5 px: 0.94 σ (0.77 σ), e^0.44 (e^0.094);
+//   + the likelihood's mean (sqrt_information_offset), i.e. format 3 as it is:
+//             0.5 px:     0.27 σ (0.25 σ)         e^0.43 (e^0.086)
+//             0.25 px:    0.23 σ (0.22 σ)         e^0.41 (e^0.080)
+//             0.125 px:   0.18 σ (0.084 σ)        e^0.59 (e^0.15)
+// The estimates now agree to a quarter of a σ and fall with the noise, but by 0.85 per halving,
+// not 0.5. What is left in the covariance: the worst direction (joined variance ×1.54 at
+// 0.5 px) is a collective one over the second submap's new features (no single feature's 3×3
+// block differs by more than e^0.15), three of which are still inverse depth at the close; it
+// does not shrink with the pixel noise. Not yet explained (candidates: the inverse-depth
+// features' depth prior σ_ρ, which the pixel noise does not scale, and their conversion to XYZ
+// at the export, both of which both runs do but in different frames).
 TEST(JoiningMatchesSingleFilter, DISABLED_DifferenceShrinksWithTheNoise) {
   std::vector<NoiseLevelResult> r;
   for (const double sigma : {0.5, 0.25, 0.125}) r.push_back(at_noise(sigma));

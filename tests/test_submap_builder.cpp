@@ -51,9 +51,17 @@ TEST(SubmapBuilder, BoundClosesSubmapsThatChainWithoutGaps) {
     EXPECT_TRUE(s.end_pose_base.matrix().isApprox(s.frame_poses_base.back().matrix(), 0.0));
     // The state bound (checked on the exported points, which are at most the state's features).
     EXPECT_LE(static_cast<int>(s.features.size()), o.max_features + o.tracker.map.max_new_per_frame);
-    // The export: upper triangular over [features | end pose], finite, no more rows than columns.
+    // The export: upper triangular over [features | end pose | end velocity | start velocity
+    // (inherited submaps only)], finite, no more rows than columns.
     const Eigen::MatrixXd& R = s.sqrt_information;
-    EXPECT_EQ(R.cols(), 3 * static_cast<Eigen::Index>(s.features.size()) + 6);
+    EXPECT_TRUE(s.exports_end_velocity);
+    EXPECT_EQ(s.exports_start_velocity, k > 0);
+    EXPECT_EQ(R.cols(), 3 * static_cast<Eigen::Index>(s.features.size()) + 12 + (k > 0 ? 6 : 0));
+    EXPECT_EQ(R.cols(), s.exported_columns());
+    for (const SubmapFeature& f : s.features) EXPECT_GE(f.id, 0) << "the start-velocity copy is not a feature";
+    EXPECT_EQ(s.sqrt_information_offset.size(), R.rows());
+    EXPECT_TRUE(s.sqrt_information_offset.allFinite());
+    if (k == 0) EXPECT_EQ(s.sqrt_information_offset.cwiseAbs().maxCoeff(), 0.0) << "nothing inherited, nothing subtracted";
     EXPECT_LE(R.rows(), R.cols());
     EXPECT_TRUE(R.allFinite());
     for (Eigen::Index i = 0; i < R.rows(); ++i)

@@ -26,7 +26,8 @@ constexpr size_t kHeader = 20;  // magic 8, version 4, length 8
 constexpr size_t kVersionAt = 8, kLengthAt = 12;
 constexpr size_t kLostFlagAt = kHeader + 16;        // after id, previous_id
 constexpr size_t kTimestampCountAt = kHeader + 33;  // after the five scalars
-constexpr size_t kSqrtInfoRowsAt = kTimestampCountAt + 8 + 8 + 96 + 8;  // after poses, features
+// after poses, features, then (format 3) the end and start velocities, each a flag and 6 doubles
+constexpr size_t kSqrtInfoRowsAt = kTimestampCountAt + 8 + 8 + 96 + 8 + 2 * (1 + 48);
 
 // Doubles whose bits a careless reader would change: NaNs with payloads (both signs,
 // signalling and quiet), ±0, ±inf, subnormals, and arbitrary bit patterns.
@@ -79,8 +80,14 @@ Submap random_submap(uint64_t seed) {
     fill(f.position_base, rng);
     f.inherited = rng() & 1;
   }
+  s.exports_end_velocity = rng() & 1;
+  fill(s.end_velocity, rng);
+  s.exports_start_velocity = rng() & 1;
+  fill(s.start_velocity, rng);
   s.sqrt_information.resize(small(20), small(20));  // a zero dimension now and then
   fill(s.sqrt_information, rng);
+  s.sqrt_information_offset.resize(small(20));
+  fill(s.sqrt_information_offset, rng);
   s.null_directions_dropped = any_long();
   s.handoff.mean.resize(small(25));
   fill(s.handoff.mean, rng);
@@ -140,7 +147,12 @@ void expect_identical(const Submap& a, const Submap& b) {
     EXPECT_TRUE(same_matrix(a.features[i].position_base, b.features[i].position_base));
     EXPECT_EQ(a.features[i].inherited, b.features[i].inherited);
   }
+  EXPECT_EQ(a.exports_end_velocity, b.exports_end_velocity);
+  EXPECT_TRUE(same_matrix(a.end_velocity, b.end_velocity));
+  EXPECT_EQ(a.exports_start_velocity, b.exports_start_velocity);
+  EXPECT_TRUE(same_matrix(a.start_velocity, b.start_velocity));
   EXPECT_TRUE(same_matrix(a.sqrt_information, b.sqrt_information));
+  EXPECT_TRUE(same_matrix(a.sqrt_information_offset, b.sqrt_information_offset));
   EXPECT_EQ(a.null_directions_dropped, b.null_directions_dropped);
   EXPECT_TRUE(same_matrix(a.handoff.mean, b.handoff.mean));
   EXPECT_TRUE(same_matrix(a.handoff.sqrt_covariance, b.handoff.sqrt_covariance));
@@ -296,7 +308,7 @@ TEST_F(SubmapIo, TrailingBytesAreALengthMismatch) {
 
 TEST_F(SubmapIo, WrongVersionIsNamed) {
   std::string bytes = serialize_submap(random_submap(10));
-  for (const uint32_t version : {0u, 1u, 3u, 4294967295u}) {
+  for (const uint32_t version : {0u, 1u, Submap::kFormatVersion - 1, Submap::kFormatVersion + 1, 4294967295u}) {
     for (int i = 0; i < 4; ++i) bytes[kVersionAt + i] = static_cast<char>(version >> (8 * i));
     const std::string file = write_text("future.bin", bytes);
     const std::string message = input_error_of([&] { read_submap(file); });

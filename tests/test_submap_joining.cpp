@@ -30,6 +30,15 @@
 namespace srslam {
 namespace {
 
+// The made-up loops (tests/joining_scenes.hpp) change the scale from one base to the next, which
+// a real hand-off cannot (it is a rigid change of frame, held by the joining's log-scale row):
+// they are joined with that row off, as format 2 did.
+JoiningOptions without_scale_row(JoiningOptions o = {}) {
+  o.handoff_log_scale_sigma = 0.0;
+  return o;
+}
+
+
 // --- 1. linear oracles ---------------------------------------------------------------------
 
 // Three submaps 0 → 1 → 2, random bases whose rotation and scale are exact and held, so that
@@ -187,6 +196,64 @@ TEST(SubmapJoiningLinear, LandmarksOnlyJoiningAddsInformations) {
 
 // --- the residual's Jacobians ------------------------------------------------------------
 
+// Each block's analytic Jacobian (in the tangent, for the first `bases` blocks, which are Sim3)
+// against central differences of the residual.
+void expect_jacobians_match_central_differences(const ceres::CostFunction& cost,
+                                                const std::vector<std::vector<double>>& blocks, std::size_t bases,
+                                                const std::string& what) {
+  const Eigen::Index rows = cost.num_residuals();
+  const auto evaluate = [&](const std::vector<std::vector<double>>& at, double** jac) {
+    std::vector<const double*> ptrs;
+    for (const auto& b : at) ptrs.push_back(b.data());
+    Eigen::VectorXd res(rows);
+    EXPECT_TRUE(cost.Evaluate(ptrs.data(), res.data(), jac));
+    return res;
+  };
+  std::vector<std::vector<double>> jac_storage;
+  std::vector<double*> jac_ptrs;
+  for (const auto& b : blocks) jac_storage.emplace_back(rows * static_cast<Eigen::Index>(b.size()));
+  for (auto& j : jac_storage) jac_ptrs.push_back(j.data());
+  evaluate(blocks, jac_ptrs.data());
+
+  Sim3Manifold manifold;
+  const double h = 1e-6;
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const bool is_base = b < bases;
+    const int ambient = static_cast<int>(blocks[b].size()), tangent = is_base ? 7 : ambient;
+    const Eigen::MatrixXd J = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+        jac_storage[b].data(), rows, ambient);
+    // Both factors dynamic: a dynamic × fixed 8×7 product instantiates a kernel in which GCC 12
+    // reports a false -Wuninitialized inside its AVX-512 intrinsics.
+    const Eigen::MatrixXd plus_jacobian =
+        is_base ? Eigen::MatrixXd(sim3_plus_jacobian(blocks[b].data())) : Eigen::MatrixXd::Identity(ambient, ambient);
+    const Eigen::MatrixXd J_tangent = J * plus_jacobian;
+    Eigen::MatrixXd J_numeric(rows, tangent);
+    for (int d = 0; d < tangent; ++d) {
+      std::vector<std::vector<double>> plus = blocks, minus = blocks;
+      Eigen::VectorXd step = Eigen::VectorXd::Zero(tangent);
+      step(d) = h;
+      if (is_base) {
+        manifold.Plus(blocks[b].data(), step.data(), plus[b].data());
+        step(d) = -h;
+        manifold.Plus(blocks[b].data(), step.data(), minus[b].data());
+      } else {
+        plus[b][d] += h;
+        minus[b][d] -= h;
+      }
+      J_numeric.col(d) = (evaluate(plus, nullptr) - evaluate(minus, nullptr)) / (2.0 * h);
+    }
+    EXPECT_LT(relative_max_diff(J_tangent, J_numeric), 1e-7) << "block " << b << " " << what;
+  }
+}
+
+std::vector<double> sim3_block(std::mt19937_64& rng, double log_scale) {
+  std::vector<double> b(8);
+  sim3_to_parameters(Sim3(random_rotation(rng), normal_vector(rng, 3), std::exp(log_scale)), b.data());
+  return b;
+}
+
+std::vector<double> euclidean_block(const Eigen::VectorXd& x) { return std::vector<double>(x.data(), x.data() + x.size()); }
+
 TEST(SubmapJoiningCost, JacobiansMatchCentralDifferences) {
   std::mt19937_64 rng(3);
   const int m = 4;
@@ -198,57 +265,65 @@ TEST(SubmapJoiningCost, JacobiansMatchCentralDifferences) {
     const Eigen::MatrixXd R = correlated_error(rng, cols, 0.1).sqrt_information;
     const std::unique_ptr<ceres::CostFunction> cost(make_submap_joining_cost(s, R, with_next));
     std::vector<std::vector<double>> blocks;
-    for (int b = 0; b < (with_next ? 2 : 1); ++b) {
-      blocks.emplace_back(8);
-      sim3_to_parameters(Sim3(random_rotation(rng), normal_vector(rng, 3), std::exp(0.5 * b - 0.3)), blocks.back().data());
-    }
-    for (int q = 0; q < m; ++q) {
-      const Eigen::VectorXd x = 2.0 * normal_vector(rng, 3);
-      blocks.emplace_back(x.data(), x.data() + 3);
-    }
-    const auto evaluate = [&](std::vector<std::vector<double>>& at, double** jac) {
-      std::vector<const double*> ptrs;
-      for (auto& b : at) ptrs.push_back(b.data());
-      Eigen::VectorXd res(R.rows());
-      EXPECT_TRUE(cost->Evaluate(ptrs.data(), res.data(), jac));
-      return res;
-    };
-    std::vector<std::vector<double>> jac_storage;
-    std::vector<double*> jac_ptrs;
-    for (auto& b : blocks) jac_storage.emplace_back(R.rows() * b.size());
-    for (auto& j : jac_storage) jac_ptrs.push_back(j.data());
-    evaluate(blocks, jac_ptrs.data());
-
-    Sim3Manifold manifold;
-    const double h = 1e-6;
-    for (std::size_t b = 0; b < blocks.size(); ++b) {
-      const bool is_base = b < (with_next ? 2u : 1u);
-      const int ambient = is_base ? 8 : 3, tangent = is_base ? 7 : 3;
-      const Eigen::MatrixXd J = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-          jac_storage[b].data(), R.rows(), ambient);
-      // Both factors dynamic: a dynamic × fixed 8×7 product instantiates a kernel in which GCC 12
-      // reports a false -Wuninitialized inside its AVX-512 intrinsics.
-      const Eigen::MatrixXd plus_jacobian =
-          is_base ? Eigen::MatrixXd(sim3_plus_jacobian(blocks[b].data())) : Eigen::MatrixXd::Identity(3, 3);
-      const Eigen::MatrixXd J_tangent = J * plus_jacobian;
-      Eigen::MatrixXd J_numeric(R.rows(), tangent);
-      for (int d = 0; d < tangent; ++d) {
-        std::vector<std::vector<double>> plus = blocks, minus = blocks;
-        Eigen::VectorXd step = Eigen::VectorXd::Zero(tangent);
-        step(d) = h;
-        if (is_base) {
-          manifold.Plus(blocks[b].data(), step.data(), plus[b].data());
-          step(d) = -h;
-          manifold.Plus(blocks[b].data(), step.data(), minus[b].data());
-        } else {
-          plus[b][d] += h;
-          minus[b][d] -= h;
-        }
-        J_numeric.col(d) = (evaluate(plus, nullptr) - evaluate(minus, nullptr)) / (2.0 * h);
-      }
-      EXPECT_LT(relative_max_diff(J_tangent, J_numeric), 1e-7) << "block " << b << " with_next " << with_next;
-    }
+    for (int b = 0; b < (with_next ? 2 : 1); ++b) blocks.push_back(sim3_block(rng, 0.5 * b - 0.3));
+    for (int q = 0; q < m; ++q) blocks.push_back(euclidean_block(2.0 * normal_vector(rng, 3)));
+    expect_jacobians_match_central_differences(*cost, blocks, with_next ? 2 : 1,
+                                               with_next ? "with next" : "without next");
   }
+}
+
+// The same with every block format 3 adds: the hand-off velocity to the next submap and from
+// the previous one (6 each), the log-scale row of the hand-off and the likelihood's offset.
+TEST(SubmapJoiningCost, VelocityLinkAndScaleRowJacobiansMatchCentralDifferences) {
+  std::mt19937_64 rng(5);
+  const int m = 3;
+  Submap s;
+  for (int q = 0; q < m; ++q) s.features.push_back({q, normal_vector(rng, 3), false});
+  s.end_pose_base = SE3(random_rotation(rng), normal_vector(rng, 3));
+  s.exports_end_velocity = s.exports_start_velocity = true;
+  s.end_velocity = normal_vector(rng, 6);
+  s.start_velocity = normal_vector(rng, 6);
+  const Eigen::Index cols = s.exported_columns();
+  ASSERT_EQ(cols, 3 * m + 18);
+  const Eigen::MatrixXd R = correlated_error(rng, cols, 0.1).sqrt_information;
+  const Eigen::VectorXd offset = normal_vector(rng, R.rows());
+  const std::unique_ptr<ceres::CostFunction> cost(make_submap_joining_cost(s, R, true, true, true, 1e-2, offset));
+  ASSERT_EQ(cost->num_residuals(), R.rows() + 1);  // the scale row
+  std::vector<std::vector<double>> blocks{sim3_block(rng, -0.3), sim3_block(rng, 0.2)};
+  for (int b = 0; b < 2; ++b) blocks.push_back(euclidean_block(normal_vector(rng, 6)));
+  for (int q = 0; q < m; ++q) blocks.push_back(euclidean_block(2.0 * normal_vector(rng, 3)));
+  expect_jacobians_match_central_differences(*cost, blocks, 2, "velocity links");
+}
+
+// A record's factor with the velocity columns marginalised is the Schur complement over the rest,
+// and the offset goes through the same transformation (the minimum over the dropped columns of
+// |R·e + b|² is |R'·e' + b'|² plus a constant).
+TEST(SubmapJoiningMarginalisation, JoiningFactorCarriesTheOffset) {
+  std::mt19937_64 rng(8);
+  Submap s;
+  for (int q = 0; q < 3; ++q) s.features.push_back({q, normal_vector(rng, 3), false});
+  s.exports_end_velocity = s.exports_start_velocity = true;
+  const Eigen::Index n = s.exported_columns(), kept = 9 + 6;
+  s.sqrt_information = correlated_error(rng, n, 1.0).sqrt_information;
+  s.sqrt_information_offset = normal_vector(rng, n);
+  Eigen::VectorXd b;
+  const Eigen::MatrixXd M = joining_factor(s, true, false, false, &b);
+  ASSERT_EQ(M.cols(), kept);
+  ASSERT_EQ(b.size(), M.rows());
+  // Information: Λ' = Schur complement of the velocity block.
+  const Eigen::MatrixXd L = s.sqrt_information.transpose() * s.sqrt_information;
+  const Eigen::MatrixXd Lvv = L.bottomRightCorner(n - kept, n - kept);
+  const Eigen::MatrixXd schur = L.topLeftCorner(kept, kept) -
+                                L.topRightCorner(kept, n - kept) * Lvv.ldlt().solve(L.bottomLeftCorner(n - kept, kept));
+  EXPECT_LT(relative_max_diff(M.transpose() * M, schur), 1e-10);
+  // Gradient at e' = 0: R'ᵀb' equals the reduced gradient of the full problem.
+  const Eigen::VectorXd g = s.sqrt_information.transpose() * s.sqrt_information_offset;
+  const Eigen::VectorXd reduced = g.head(kept) - L.topRightCorner(kept, n - kept) * Lvv.ldlt().solve(g.tail(n - kept));
+  EXPECT_LT(relative_max_diff(M.transpose() * b, reduced), 1e-10);
+  // Nothing marginalised: the record's own factor and offset.
+  const Eigen::MatrixXd all = joining_factor(s, true, true, true, &b);
+  EXPECT_EQ(max_abs_diff(all, s.sqrt_information), 0.0);
+  EXPECT_EQ(max_abs_diff(b, s.sqrt_information_offset), 0.0);
 }
 
 // --- 3. marginalisation ------------------------------------------------------------------
@@ -360,7 +435,7 @@ TEST(SubmapJoiningLoop, NoiseFreeLoopRecoversTheTruth) {
   const LoopScene scene = make_loop(20, 0.0, 1);
   long loops = 0;
   const Estimate start = pose_graph_estimate(scene, &loops);
-  const JoiningResult r = join_submaps(scene.submaps, start.bases, start.landmarks, tight_options());
+  const JoiningResult r = join_submaps(scene.submaps, start.bases, start.landmarks, without_scale_row(tight_options()));
   ASSERT_EQ(r.status, JoiningStatus::kConverged) << r.message;
   const Errors before = errors_of(scene, start.bases, start.landmarks), after = errors_of(scene, r.bases, r.landmarks);
   std::printf("  noise-free: landmarks %.2e → %.2e m, positions %.2e → %.2e m, %d iterations\n", before.landmark,
@@ -375,7 +450,7 @@ TEST(SubmapJoiningLoop, JoiningBeatsThePoseGraphOnANoisyLoop) {
   const LoopScene scene = make_loop(20, 1.0, 2);
   long loops = 0;
   const Estimate start = pose_graph_estimate(scene, &loops);
-  const JoiningResult r = join_submaps(scene.submaps, start.bases, start.landmarks);
+  const JoiningResult r = join_submaps(scene.submaps, start.bases, start.landmarks, without_scale_row());
   ASSERT_EQ(r.status, JoiningStatus::kConverged) << r.message;
   EXPECT_EQ(r.submaps_with_end_pose, 19);
   EXPECT_EQ(r.submaps_marginalised, 1);
@@ -396,7 +471,7 @@ TEST(SubmapJoiningLoop, JoiningBeatsThePoseGraphOnANoisyLoop) {
   // should be what the joined covariance predicts, not more.
   JoiningOptions with_covariance;
   with_covariance.compute_landmark_covariances = true;
-  const JoiningResult rc = join_submaps(scene.submaps, start.bases, start.landmarks, with_covariance);
+  const JoiningResult rc = join_submaps(scene.submaps, start.bases, start.landmarks, without_scale_row(with_covariance));
   ASSERT_TRUE(rc.covariances_computed) << rc.message;
   double trace = 0.0;
   for (const auto& [id, C] : rc.landmark_covariances) trace += C.trace();
@@ -417,8 +492,8 @@ TEST(SubmapJoiningLoop, BitIdenticalForTheSameInput) {
   const LoopScene scene = make_loop(20, 1.0, 4);
   long loops = 0;
   const Estimate start = pose_graph_estimate(scene, &loops);
-  const JoiningResult a = join_submaps(scene.submaps, start.bases, start.landmarks);
-  const JoiningResult b = join_submaps(scene.submaps, start.bases, start.landmarks);
+  const JoiningResult a = join_submaps(scene.submaps, start.bases, start.landmarks, without_scale_row());
+  const JoiningResult b = join_submaps(scene.submaps, start.bases, start.landmarks, without_scale_row());
   ASSERT_EQ(a.status, JoiningStatus::kConverged);
   EXPECT_EQ(std::memcmp(&a.final_cost, &b.final_cost, sizeof(double)), 0);
   EXPECT_EQ(a.iterations, b.iterations);
@@ -456,7 +531,7 @@ TEST(SubmapJoiningInput, BadSubmapsAreSkippedAndPartsGetTheirOwnGauge) {
   bases[43] = bases[44] = Sim3();
   submaps.insert(submaps.end(), {no_base, bad_shape, not_finite});
   std::map<long, Eigen::Vector3d> landmarks = {{0, Eigen::Vector3d::Constant(std::nan(""))}};
-  const JoiningResult r = join_submaps(submaps, bases, landmarks);
+  const JoiningResult r = join_submaps(submaps, bases, landmarks, without_scale_row());
   ASSERT_EQ(r.status, JoiningStatus::kConverged) << r.message;
   EXPECT_EQ(r.skipped_submap_ids, (std::vector<long>{42, 43, 44}));
   EXPECT_EQ(r.fixed_base_ids, (std::vector<long>{0, 3}));

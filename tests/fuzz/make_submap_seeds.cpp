@@ -24,7 +24,11 @@ int main(int argc, char** argv) {
   s.frame_timestamps_s = {0.5, 0.533333};
   s.frame_poses_base = {SE3(), SE3()};
   s.features = {{7, Eigen::Vector3d(1, 2, 3), true}, {9, Eigen::Vector3d(-1, 0, 4), false}};
-  s.sqrt_information = Eigen::MatrixXd::Identity(3, 12);
+  s.exports_end_velocity = true;  // format 3: the hand-off velocities in the export
+  s.end_velocity << 0.5, 0, 1, 0, 0.1, 0;
+  s.exports_start_velocity = true;
+  s.start_velocity << 0.4, 0, 1, 0, 0.1, 0;
+  s.sqrt_information = Eigen::MatrixXd::Identity(3, s.exported_columns());
   s.null_directions_dropped = 1;
   s.handoff.mean = Eigen::VectorXd::LinSpaced(4, 0, 1);
   s.handoff.sqrt_covariance = Eigen::MatrixXd::Identity(4, 4);
@@ -38,7 +42,7 @@ int main(int argc, char** argv) {
 
   s.closed_by_lost_track = true;
   s.previous_id = -1;
-  s.sqrt_information.resize(0, 12);
+  s.sqrt_information.resize(0, s.exported_columns());
   s.appearance = SubmapAppearance();
   write_submap(dir + "/lost_track.bin", s);
   return 0;
