@@ -73,17 +73,20 @@ int GlobalMapper::linkable_predecessor(const Submap& submap) const {
   return it->second;
 }
 
-std::vector<LoopCandidate> GlobalMapper::candidates_for(const std::vector<long>& sorted_ids, long new_id,
-                                                        int predecessor) const {
-  const std::size_t n = submaps_.size();
-  std::vector<char> skipped(n, 0);
-  for (int k = 0, a = predecessor; k < options_.skip_recent_submaps && a >= 0; ++k, a = submaps_[a].predecessor)
+std::vector<char> GlobalMapper::skipped_for(int predecessor, int count) const {
+  std::vector<char> skipped(submaps_.size(), 0);
+  for (int k = 0, a = predecessor; k < count && a >= 0; ++k, a = submaps_[a].predecessor)
     skipped[a] = 1;
+  return skipped;
+}
 
+std::vector<GlobalMapper::CandidateCorrespondences> GlobalMapper::shared_id_candidates(
+    const StoredSubmap& current, const std::vector<char>& skipped) const {
+  const std::size_t n = submaps_.size();
   // Counting through the inverted index touches only the submaps that share an id.
   std::vector<int> count(n, 0);
   std::vector<int> touched;
-  for (const long id : sorted_ids) {
+  for (const long id : current.feature_ids) {
     const auto it = submaps_with_.find(id);
     if (it == submaps_with_.end()) continue;
     for (const int a : it->second) {
@@ -99,8 +102,48 @@ std::vector<LoopCandidate> GlobalMapper::candidates_for(const std::vector<long>&
   if (eligible.size() > static_cast<std::size_t>(std::max(0, options_.max_candidates_per_submap)))
     eligible.resize(static_cast<std::size_t>(std::max(0, options_.max_candidates_per_submap)));
 
-  std::vector<LoopCandidate> out;
-  for (const int a : eligible) out.push_back(LoopCandidate{submaps_[a].id, new_id, count[a]});
+  std::vector<CandidateCorrespondences> out;
+  for (const int a : eligible) {
+    CandidateCorrespondences c;
+    c.candidate = LoopCandidate{submaps_[a].id, current.id, count[a], LoopCandidateSource::kSharedIds, count[a]};
+    // The correspondences by id: a merge of the two ascending id lists.
+    const StoredSubmap& old = submaps_[a];
+    for (std::size_t i = 0, j = 0; i < old.feature_ids.size() && j < current.feature_ids.size();) {
+      if (old.feature_ids[i] < current.feature_ids[j]) {
+        ++i;
+      } else if (current.feature_ids[j] < old.feature_ids[i]) {
+        ++j;
+      } else {
+        c.columns.emplace_back(static_cast<int>(i++), static_cast<int>(j++));
+      }
+    }
+    out.push_back(std::move(c));
+  }
+  return out;
+}
+
+std::vector<GlobalMapper::CandidateCorrespondences> GlobalMapper::candidates_for(
+    const StoredSubmap& current, const std::vector<BinaryDescriptor>& descriptors) const {
+  std::vector<CandidateCorrespondences> out =
+      shared_id_candidates(current, skipped_for(current.predecessor, options_.skip_recent_submaps));
+  if (!options_.appearance_loops || descriptors.empty()) return out;
+  std::vector<char> excluded = skipped_for(current.predecessor, options_.appearance_skip_recent_submaps);
+  for (const CandidateCorrespondences& c : out) excluded[static_cast<std::size_t>(arrival_of_.at(c.candidate.old_id))] = 1;
+  for (const AppearanceCandidate& a : appearance_.query(descriptors, excluded, options_.min_appearance_matches,
+                                                        options_.max_appearance_candidates_per_submap)) {
+    const StoredSubmap& old = submaps_[static_cast<std::size_t>(a.submap)];
+    CandidateCorrespondences c;
+    for (const AppearanceMatch& m : a.matches) {
+      const int i = old.appearance_columns[static_cast<std::size_t>(m.entry)];
+      const int j = current.appearance_columns[static_cast<std::size_t>(m.query)];
+      if (old.feature_ids[static_cast<std::size_t>(i)] != current.feature_ids[static_cast<std::size_t>(j)])
+        c.columns.emplace_back(i, j);
+    }
+    if (static_cast<int>(c.columns.size()) < options_.min_appearance_matches) continue;
+    c.candidate = LoopCandidate{old.id, current.id, 0, LoopCandidateSource::kAppearance,
+                                static_cast<int>(c.columns.size())};
+    out.push_back(std::move(c));
+  }
   return out;
 }
 
@@ -126,13 +169,54 @@ void sorted_features(const Submap& submap, std::vector<long>* ids, Eigen::Matrix
   }
 }
 
+// The submap's descriptors whose feature has a finite position, in the order of the feature
+// ids, with the column of each in `ids`. A malformed appearance (wrong sizes) gives none: the
+// submap then takes part through shared ids only.
+std::vector<BinaryDescriptor> sorted_descriptors(const Submap& submap, const std::vector<long>& ids,
+                                                 std::vector<int>* columns) {
+  columns->clear();
+  const SubmapAppearance& a = submap.appearance;
+  const std::size_t bytes = static_cast<std::size_t>(kAppearanceDescriptorBytes);
+  if (a.feature_ids.empty() || a.descriptor_bytes != kAppearanceDescriptorBytes ||
+      a.descriptors.size() != a.feature_ids.size() * bytes)
+    return {};
+  std::vector<std::pair<int, std::size_t>> found;  // (column, descriptor row)
+  for (std::size_t r = 0; r < a.feature_ids.size(); ++r) {
+    const auto it = std::lower_bound(ids.begin(), ids.end(), a.feature_ids[r]);
+    if (it != ids.end() && *it == a.feature_ids[r]) found.emplace_back(static_cast<int>(it - ids.begin()), r);
+  }
+  std::sort(found.begin(), found.end());
+  found.erase(std::unique(found.begin(), found.end(),
+                          [](const auto& x, const auto& y) { return x.first == y.first; }),
+              found.end());
+  std::vector<BinaryDescriptor> out(found.size());
+  for (std::size_t k = 0; k < found.size(); ++k) {
+    columns->push_back(found[k].first);
+    std::copy_n(a.descriptors.begin() + static_cast<std::ptrdiff_t>(found[k].second * bytes), bytes, out[k].begin());
+  }
+  return out;
+}
+
 }  // namespace
 
+const char* to_string(LoopCandidateSource source) {
+  switch (source) {
+    case LoopCandidateSource::kSharedIds: return "shared ids";
+    case LoopCandidateSource::kAppearance: return "appearance";
+  }
+  return "unknown";
+}
+
 std::vector<LoopCandidate> GlobalMapper::loop_candidates(const Submap& submap) const {
-  std::vector<long> ids;
-  Eigen::Matrix3Xd positions;
-  sorted_features(submap, &ids, &positions);
-  return candidates_for(ids, submap.id, linkable_predecessor(submap));
+  StoredSubmap current;
+  current.id = submap.id;
+  sorted_features(submap, &current.feature_ids, &current.positions);
+  current.predecessor = linkable_predecessor(submap);
+  const std::vector<BinaryDescriptor> descriptors =
+      sorted_descriptors(submap, current.feature_ids, &current.appearance_columns);
+  std::vector<LoopCandidate> out;
+  for (const CandidateCorrespondences& c : candidates_for(current, descriptors)) out.push_back(c.candidate);
+  return out;
 }
 
 std::vector<long> GlobalMapper::component_labels() const {
@@ -173,6 +257,75 @@ bool GlobalMapper::reseat_for_loop(long old_node, long new_node, const Sim3& T_o
   return true;
 }
 
+LoopCandidateResult GlobalMapper::verify_candidate(const CandidateCorrespondences& c, const StoredSubmap& current,
+                                                   GlobalUpdate* update) {
+  LoopWeighting loop_weighting;
+  loop_weighting.sigma_position_m = options_.loop_sigma_position_m;
+  loop_weighting.sigma_rotation_rad = options_.loop_sigma_rotation_rad;
+  loop_weighting.sigma_log_scale = options_.loop_sigma_log_scale;
+  loop_weighting.min_point_sigma_m = options_.loop_min_point_sigma_m;
+
+  const LoopCandidate& candidate = c.candidate;
+  LoopCandidateResult result;
+  result.candidate = candidate;
+  ++stats_.loop_candidates;
+  const bool by_appearance = candidate.source == LoopCandidateSource::kAppearance;
+  if (by_appearance) ++stats_.appearance_candidates;
+  const StoredSubmap& old = submaps_[arrival_of_.at(candidate.old_id)];
+
+  const Eigen::Index n = static_cast<Eigen::Index>(c.columns.size());
+  Eigen::Matrix3Xd points_old(3, n), points_new(3, n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    points_old.col(k) = old.positions.col(c.columns[static_cast<std::size_t>(k)].first);
+    points_new.col(k) = current.positions.col(c.columns[static_cast<std::size_t>(k)].second);
+  }
+  Sim3RansacOptions ransac = options_.loop_ransac;
+  ransac.seed = loop_seed(options_.loop_ransac.seed, candidate.old_id, candidate.new_id);
+  const Sim3RansacResult fit = ransac_sim3(points_old, points_new, ransac);
+  result.ransac_status = fit.status;
+  result.inliers = static_cast<int>(fit.inliers.size());
+  result.rms_error_m = fit.rms_error_m;
+  if (fit.status != Sim3RansacStatus::kOk) {
+    result.outcome = LoopOutcome::kRansacFailed;
+    ++stats_.loop_candidates_rejected;
+    return result;
+  }
+
+  const LoopInformation information = loop_sqrt_information(points_old, points_new, fit, loop_weighting);
+  if (information.jitter_rounds != 0) ++stats_.loop_jitter;
+  // A loop into another part of the graph (after a lost track) would start the solve from
+  // an arbitrary relative placement, far outside where the robust loss is quadratic.
+  if (reseat_for_loop(old.base_node, current.base_node, fit.T_A_B)) {
+    ++update->components_reseated;
+    ++stats_.components_reseated;
+  }
+  PoseGraphEdge edge;
+  edge.from_id = old.base_node;
+  edge.to_id = current.base_node;
+  edge.measurement = fit.T_A_B;
+  edge.sqrt_information = information.sqrt_information;
+  edge.kind = PoseGraphEdgeKind::kLoop;
+  const long loop_index = static_cast<long>(loops_.size());
+  if (add_graph_edge(edge, loop_index) < 0) {
+    result.outcome = LoopOutcome::kNotAdded;
+    ++stats_.loop_candidates_rejected;
+    return result;
+  }
+  if (by_appearance) ++stats_.appearance_loops_added;
+  LoopEdge loop;
+  loop.old_id = candidate.old_id;
+  loop.new_id = candidate.new_id;
+  loop.T_old_new = fit.T_A_B;
+  loop.sqrt_information = information.sqrt_information;
+  loop.inliers = result.inliers;
+  loop.rms_error_m = fit.rms_error_m;
+  loop.point_sigma_m = information.point_sigma_m;
+  loops_.push_back(loop);
+  result.outcome = LoopOutcome::kAccepted;
+  result.loop_index = loop_index;
+  return result;
+}
+
 GlobalUpdate GlobalMapper::add_submap(const Submap& submap) {
   GlobalUpdate update;
   update.submap_id = submap.id;
@@ -190,6 +343,8 @@ GlobalUpdate GlobalMapper::add_submap(const Submap& submap) {
   StoredSubmap stored;
   stored.id = submap.id;
   sorted_features(submap, &stored.feature_ids, &stored.positions);
+  const std::vector<BinaryDescriptor> descriptors =
+      sorted_descriptors(submap, stored.feature_ids, &stored.appearance_columns);
   stored.predecessor = linkable_predecessor(submap);
   if (stored.predecessor >= 0) {
     StoredSubmap& previous = submaps_[stored.predecessor];
@@ -200,7 +355,7 @@ GlobalUpdate GlobalMapper::add_submap(const Submap& submap) {
     if (submap.previous_id >= 0) ++stats_.broken_odometry_links;
     stored.base_node = new_node(last_end_pose().value_or(Sim3()));
   }
-  const std::vector<LoopCandidate> candidates = candidates_for(stored.feature_ids, submap.id, stored.predecessor);
+  const std::vector<CandidateCorrespondences> candidates = candidates_for(stored, descriptors);
 
   // Odometry: the edge to the next base, created now so the current pose has a node.
   OdometryWeighting weighting;
@@ -225,83 +380,13 @@ GlobalUpdate GlobalMapper::add_submap(const Submap& submap) {
   const int arrival = static_cast<int>(submaps_.size());
   arrival_of_.emplace(submap.id, arrival);
   for (const long id : stored.feature_ids) submaps_with_[id].push_back(arrival);
+  appearance_.add(arrival, descriptors);  // after the query: a submap never matches itself
   submaps_.push_back(std::move(stored));
   const StoredSubmap& current = submaps_.back();
   ++stats_.submaps;
 
-  LoopWeighting loop_weighting;
-  loop_weighting.sigma_position_m = options_.loop_sigma_position_m;
-  loop_weighting.sigma_rotation_rad = options_.loop_sigma_rotation_rad;
-  loop_weighting.sigma_log_scale = options_.loop_sigma_log_scale;
-  loop_weighting.min_point_sigma_m = options_.loop_min_point_sigma_m;
-
-  for (const LoopCandidate& candidate : candidates) {
-    LoopCandidateResult result;
-    result.candidate = candidate;
-    ++stats_.loop_candidates;
-    const StoredSubmap& old = submaps_[arrival_of_.at(candidate.old_id)];
-
-    // 3D–3D correspondences by id: a merge of the two ascending id lists.
-    Eigen::Matrix3Xd points_old(3, candidate.shared_features), points_new(3, candidate.shared_features);
-    Eigen::Index n = 0;
-    for (std::size_t i = 0, j = 0; i < old.feature_ids.size() && j < current.feature_ids.size();) {
-      if (old.feature_ids[i] < current.feature_ids[j]) {
-        ++i;
-      } else if (current.feature_ids[j] < old.feature_ids[i]) {
-        ++j;
-      } else {
-        points_old.col(n) = old.positions.col(static_cast<Eigen::Index>(i++));
-        points_new.col(n) = current.positions.col(static_cast<Eigen::Index>(j++));
-        ++n;
-      }
-    }
-    Sim3RansacOptions ransac = options_.loop_ransac;
-    ransac.seed = loop_seed(options_.loop_ransac.seed, candidate.old_id, candidate.new_id);
-    const Sim3RansacResult fit = ransac_sim3(points_old, points_new, ransac);
-    result.ransac_status = fit.status;
-    result.inliers = static_cast<int>(fit.inliers.size());
-    result.rms_error_m = fit.rms_error_m;
-    if (fit.status != Sim3RansacStatus::kOk) {
-      result.outcome = LoopOutcome::kRansacFailed;
-      ++stats_.loop_candidates_rejected;
-      update.candidates.push_back(result);
-      continue;
-    }
-
-    const LoopInformation information = loop_sqrt_information(points_old, points_new, fit, loop_weighting);
-    if (information.jitter_rounds != 0) ++stats_.loop_jitter;
-    // A loop into another part of the graph (after a lost track) would start the solve from
-    // an arbitrary relative placement, far outside where the robust loss is quadratic.
-    if (reseat_for_loop(old.base_node, current.base_node, fit.T_A_B)) {
-      ++update.components_reseated;
-      ++stats_.components_reseated;
-    }
-    PoseGraphEdge edge;
-    edge.from_id = old.base_node;
-    edge.to_id = current.base_node;
-    edge.measurement = fit.T_A_B;
-    edge.sqrt_information = information.sqrt_information;
-    edge.kind = PoseGraphEdgeKind::kLoop;
-    const long loop_index = static_cast<long>(loops_.size());
-    if (add_graph_edge(edge, loop_index) < 0) {
-      result.outcome = LoopOutcome::kNotAdded;
-      ++stats_.loop_candidates_rejected;
-      update.candidates.push_back(result);
-      continue;
-    }
-    LoopEdge loop;
-    loop.old_id = candidate.old_id;
-    loop.new_id = candidate.new_id;
-    loop.T_old_new = fit.T_A_B;
-    loop.sqrt_information = information.sqrt_information;
-    loop.inliers = result.inliers;
-    loop.rms_error_m = fit.rms_error_m;
-    loop.point_sigma_m = information.point_sigma_m;
-    loops_.push_back(loop);
-    result.outcome = LoopOutcome::kAccepted;
-    result.loop_index = loop_index;
-    update.candidates.push_back(result);
-  }
+  for (const CandidateCorrespondences& candidate : candidates)
+    update.candidates.push_back(verify_candidate(candidate, current, &update));
 
   update.solve = graph_.optimize();
   ++stats_.solves;

@@ -13,10 +13,17 @@
 // Node ids are the mapper's own (0, 1, … in creation order), so the first base is the
 // lowest id and the gauge the pose graph holds fixed.
 //
-// Loops. An older submap is a candidate when it shares at least min_shared_features feature
-// ids with the new one, the few with the most shared ids first (ties: the older one), found
-// through an inverted index id → submaps so the cost follows the features, not the map. Not
-// considered: the skip_recent_submaps submaps reached by walking back the new submap's
+// Loops. Candidates come from two sources, verified alike (Sim(3) RANSAC on 3D–3D
+// correspondences, then the pose graph's χ² gate):
+//  - shared ids: an older submap sharing at least min_shared_features feature ids with the new
+//    one, the few with the most shared ids first (ties: the older one), found through an
+//    inverted index id → submaps so the cost follows the features, not the map. The ids are
+//    the correspondences. This is what synthetic data (ids = world ids) and the hand-off give.
+//  - appearance: when the submaps carry descriptors (Submap::appearance, video), the older
+//    submaps whose descriptors match at least min_appearance_matches of the new one's, most
+//    first, through the LSH index of global/appearance_index.hpp; the descriptor matches are
+//    the correspondences. An older submap already a shared-id candidate is not tried twice.
+// Not considered by either: the skip_recent_submaps submaps reached by walking back the new submap's
 // odometry links (they share features by construction, through the hand-off). Walking the
 // links rather than counting arrivals lets a submap after a lost track match the ones just
 // before the loss, which is exactly a relocalisation.
@@ -30,10 +37,12 @@
 #include <optional>
 #include <string>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "common/sim3.hpp"
 #include "common/submap.hpp"
+#include "global/appearance_index.hpp"
 #include "global/edge_information.hpp"
 #include "global/sim3_pose_graph.hpp"
 #include "global/sim3_ransac.hpp"
@@ -56,6 +65,18 @@ struct GlobalMapperOptions {
   int skip_recent_submaps = 3;
   int min_shared_features = 8;
   int max_candidates_per_submap = 3;
+  // Appearance candidates (submaps with descriptors only). Matches need not be right: the
+  // RANSAC that follows expects outliers, so the threshold only has to rank the true submap
+  // first and keep enough right matches for min_inliers.
+  bool appearance_loops = true;
+  // Fewer submaps are skipped than for shared ids: a descriptor match between two copies of
+  // one feature id (the hand-off chain, not a revisit) is dropped, so what is left between
+  // close submaps is a place seen again under new ids. The predecessor stays out: it covers
+  // the same view at its close, so its matches say nothing the odometry edge does not.
+  int appearance_skip_recent_submaps = 1;
+  int min_appearance_matches = 12;
+  int max_appearance_candidates_per_submap = 3;
+  AppearanceIndexOptions appearance_index;
   Sim3RansacOptions loop_ransac = default_loop_ransac_options();  // its seed is mixed with the ids
 
   // Loop edge weights (see LoopWeighting): a floor added to the refit's covariance.
@@ -67,10 +88,16 @@ struct GlobalMapperOptions {
   Sim3PoseGraphOptions pose_graph;
 };
 
+enum class LoopCandidateSource { kSharedIds, kAppearance };
+
+const char* to_string(LoopCandidateSource source);
+
 struct LoopCandidate {
   long old_id = 0;          // submap ids
   long new_id = 0;
-  int shared_features = 0;  // ids in both
+  int shared_features = 0;  // ids in both (shared-id candidates; 0 for appearance ones)
+  LoopCandidateSource source = LoopCandidateSource::kSharedIds;
+  int correspondences = 0;  // 3D–3D pairs given to the RANSAC: shared ids or descriptor matches
 };
 
 enum class LoopOutcome {
@@ -128,6 +155,8 @@ struct GlobalMapperStats {
   long loops_closed = 0;              // loop edges in the graph and not rejected
   long loop_candidates = 0;
   long loop_candidates_rejected = 0;  // RANSAC failures, gate rejections, refused edges
+  long appearance_candidates = 0;     // of loop_candidates, from the appearance index
+  long appearance_loops_added = 0;    // of those, verified and added to the graph
   long loops_rejected_by_gate = 0;
   long broken_odometry_links = 0;     // previous_id unknown, or its end already taken
   long marginalisation_degenerate = 0;
@@ -181,11 +210,23 @@ class GlobalMapper {
     bool end_claimed = false;      // a later submap took the end node as its base
     std::vector<long> feature_ids;  // ascending, unique, finite positions only
     Eigen::Matrix3Xd positions;     // in the base frame, column k for feature_ids[k]
+    std::vector<int> appearance_columns;  // per descriptor in the appearance index: its column
+  };
+  // A candidate and its correspondences: (column in the old submap, column in the new one).
+  struct CandidateCorrespondences {
+    LoopCandidate candidate;
+    std::vector<std::pair<int, int>> columns;
   };
   // Where the new submap's base comes from: the arrival index of the submap it links to.
   int linkable_predecessor(const Submap& submap) const;
-  std::vector<LoopCandidate> candidates_for(const std::vector<long>& sorted_ids, long new_id,
-                                            int predecessor) const;
+  std::vector<char> skipped_for(int predecessor, int count) const;
+  std::vector<CandidateCorrespondences> shared_id_candidates(const StoredSubmap& current,
+                                                             const std::vector<char>& skipped) const;
+  std::vector<CandidateCorrespondences> candidates_for(const StoredSubmap& current,
+                                                       const std::vector<BinaryDescriptor>& descriptors) const;
+  // RANSAC, then the edge into the graph; stats and reseats counted, the result returned.
+  LoopCandidateResult verify_candidate(const CandidateCorrespondences& candidate, const StoredSubmap& current,
+                                       GlobalUpdate* update);
   long new_node(const Sim3& initial);
   long add_graph_edge(const PoseGraphEdge& edge, long loop_index);
   // Moves the part of the graph holding one end of a loop onto the other's, so the loop holds
@@ -201,6 +242,7 @@ class GlobalMapper {
   std::vector<StoredSubmap> submaps_;       // arrival order
   std::unordered_map<long, int> arrival_of_;              // submap id → arrival index
   std::unordered_map<long, std::vector<int>> submaps_with_;  // feature id → arrival indices, ascending
+  AppearanceIndex appearance_;  // keyed by arrival index
   std::vector<LoopEdge> loops_;
   GlobalMapperStats stats_;
 };

@@ -23,6 +23,7 @@ add_library(srslam_local
   feature_detection.cpp
   patch_warp.cpp
   one_point_ransac.cpp
+  orb_appearance.cpp
   video_front_end.cpp
 )
 target_link_libraries(srslam_local PUBLIC srslam_common OpenMP::OpenMP_CXX)

@@ -57,8 +57,14 @@ MapDecisions MapManager::decide(long frame, const Filter& filter, const std::vec
   // New features: only when too few are matched, and only where the view has none.
   const std::set<long> matched_now(matched_last_.begin(), matched_last_.end());
   const long visible = last_frame_ == frame ? static_cast<long>(matched_now.size()) : 0;
-  if (visible < o.min_visible_features) {
-    const long wanted = std::min<long>(o.max_new_per_frame, o.max_visible_features - visible);
+  bool any_recalled = false;
+  for (const FeatureCandidate& c : candidates) any_recalled = any_recalled || c.recalled;
+  // Room for plain candidates, and for recalled ones (taken first: the caller orders them so).
+  const long plain_room = visible < o.min_visible_features ? std::min<long>(o.max_new_per_frame, o.max_visible_features - visible) : 0;
+  const long recalled_room =
+      any_recalled ? std::max(plain_room, std::min<long>(o.max_recalled_per_frame, o.max_visible_with_recalled - visible)) : 0;
+  if (plain_room > 0 || recalled_room > 0) {
+    const long wanted = std::max(plain_room, recalled_room);
     std::vector<Eigen::Vector2d> taken;  // predicted features in view, then the chosen candidates
     std::vector<bool> occupied(static_cast<size_t>(o.grid_cols * o.grid_rows), false);
     for (size_t k = 0; k < entries.size() && k < predicted.size(); ++k)
@@ -75,6 +81,7 @@ MapDecisions MapManager::decide(long frame, const Filter& filter, const std::vec
     for (int pass = 0; pass < 2; ++pass)
       for (const FeatureCandidate& c : candidates) {
         if (static_cast<long>(d.add.size()) >= wanted) break;
+        if (!c.recalled && static_cast<long>(d.add.size()) >= plain_room) continue;
         if (in_state.count(c.id) || !inside(c.pixel, o.border_px) || !far_enough(c.pixel)) continue;
         bool already = false;
         for (const NewFeature& a : d.add) already = already || a.id == c.id;

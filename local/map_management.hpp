@@ -10,7 +10,13 @@
 //   - a feature predicted in the image is an *attempt*; if it keeps failing to match (after
 //     a few attempts, fewer than half matched) it is deleted;
 //   - inverse-depth features whose linearity index drops below the threshold become XYZ;
-//   - the state stays bounded: beyond max_features, the features unseen for longest go.
+//   - the state stays bounded: beyond max_features, the features unseen for longest go;
+//   - a *recalled* candidate (its appearance matches a feature of an older submap: a revisit,
+//     see local/video_front_end.hpp) may also start when enough are matched, under its own
+//     bounds (max_visible_with_recalled, max_recalled_per_frame), wherever it is far enough
+//     from the rest: the Sim(3) verification of a revisit needs some 8 old points re-selected
+//     with a usable depth, and the plain bounds, made to keep a small state, start too few in
+//     the short stretch of a revisit (the rendered loop: 7 inliers of 8 at the plain bounds).
 #include <Eigen/Core>
 #include <map>
 #include <vector>
@@ -23,6 +29,10 @@ struct MapManagementOptions {
   int min_visible_features = 12;     // start new features when fewer than this are matched
   int max_visible_features = 20;     // never start so many that more than this are visible
   int max_new_per_frame = 4;
+  // Recalled candidates start while fewer than this are visible (30 made submaps fill so fast
+  // that lab_wall there-and-back split into 21 and drifted more; 20 missed the rendered loop).
+  int max_visible_with_recalled = 25;
+  int max_recalled_per_frame = 4;  // recalled candidates started per frame (with the rest)
   int grid_cols = 4, grid_rows = 3;  // image cells; a new feature goes to a cell with none
   double border_px = 10.0;           // candidates this close to the image edge are refused
   double min_separation_px = 15.0;   // from every predicted feature
@@ -37,6 +47,7 @@ struct MapManagementOptions {
 struct FeatureCandidate {
   long id = 0;
   Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
+  bool recalled = false;  // matches a feature of an older submap (see the header comment)
 };
 
 // What happened to each state feature this frame.

@@ -1,7 +1,11 @@
 #include "local/video_front_end.hpp"
 
 #include <algorithm>
+#include <bitset>
+#include <cstring>
+#include <limits>
 #include <set>
+#include <tuple>
 
 #include "common/so3.hpp"
 #include "local/measurement_model.hpp"
@@ -10,7 +14,7 @@ namespace srslam {
 
 VideoFrontEnd::VideoFrontEnd(const PinholeRadTanCamera& camera, const VideoFrontEndOptions& options,
                              const MapManagementOptions& map_options)
-    : camera_(camera), options_(options), map_(map_options) {
+    : camera_(camera), options_(options), map_(map_options), describer_(options.appearance) {
   // "Empty" must mean the same cells to the detector and to the manager that picks from it.
   options_.detection.grid_cols = map_.grid_cols;
   options_.detection.grid_rows = map_.grid_rows;
@@ -20,6 +24,7 @@ VideoFrontEnd::VideoFrontEnd(const PinholeRadTanCamera& camera, const VideoFront
 VideoFrameResult VideoFrontEnd::process(SubmapBuilder& builder, long frame, double timestamp_s, const cv::Mat& gray) {
   VideoFrameResult out;
   pending_.clear();
+  pending_descriptors_.clear();
   predicted_in_image_.clear();
   out.report = builder.process(
       frame, timestamp_s,
@@ -28,19 +33,63 @@ VideoFrameResult VideoFrontEnd::process(SubmapBuilder& builder, long frame, doub
       },
       [&](const FilterState&, const TrackerFrameReport& r) { return candidates(gray, r, &out.stats); });
   out.closed = builder.take_closed();
+  describe_closed(&out.closed);
+  for (const Submap& c : out.closed) {
+    const SubmapAppearance& a = c.appearance;
+    for (size_t k = 0; k < a.feature_ids.size(); ++k) {
+      RecallEntry e;
+      e.submap = closed_count_;
+      e.id = a.feature_ids[k];
+      std::memcpy(e.descriptor.data(), a.descriptors.data() + k * kOrbDescriptorBytes, kOrbDescriptorBytes);
+      recall_.push_back(e);
+    }
+    ++closed_count_;
+  }
   follow_closed(out.closed);
   // The features the manager started get their patch, seen from the camera they start from.
   const SE3 T_B_C = builder.current_pose_base();
   std::set<long> in_state;
   for (const MapEntry& e : builder.filter_state().layout.entries) in_state.insert(e.id);
+  std::vector<long> started;
+  std::vector<Eigen::Vector2d> started_px;
   for (const NewFeature& f : out.report.tracker.decisions.add) {
     const auto it = pending_.find(f.id);
     if (it == pending_.end() || !in_state.count(f.id)) continue;
     it->second.T_F_C0 = T_B_C;
     patches_[f.id] = it->second;
+    const auto d = pending_descriptors_.find(f.id);
+    if (d != pending_descriptors_.end()) {
+      descriptors_[f.id] = d->second;  // described already, at this pixel of this image, for recall
+      continue;
+    }
+    started.push_back(f.id);
+    started_px.push_back(it->second.feature_px);
+  }
+  if (options_.describe_features && !started.empty()) {
+    // One call for the frame's new features: ORB blurs the whole image once per call.
+    const std::vector<DescribedPixel> d = describer_.describe(gray, started_px);
+    for (size_t k = 0; k < started.size(); ++k)
+      if (d[k].valid) descriptors_[started[k]] = d[k].descriptor;
   }
   for (auto it = patches_.begin(); it != patches_.end();) it = in_state.count(it->first) ? std::next(it) : patches_.erase(it);
+  for (auto it = descriptors_.begin(); it != descriptors_.end();)
+    it = in_state.count(it->first) ? std::next(it) : descriptors_.erase(it);
   return out;
+}
+
+void VideoFrontEnd::describe_closed(std::vector<Submap>* closed) const {
+  for (Submap& s : *closed) {
+    SubmapAppearance& a = s.appearance;
+    a = SubmapAppearance();
+    a.descriptor_bytes = kOrbDescriptorBytes;
+    for (const SubmapFeature& f : s.features) {
+      if (!f.position_base.allFinite()) continue;
+      const auto it = descriptors_.find(f.id);
+      if (it == descriptors_.end()) continue;
+      a.feature_ids.push_back(f.id);
+      a.descriptors.insert(a.descriptors.end(), it->second.begin(), it->second.end());
+    }
+  }
 }
 
 void VideoFrontEnd::follow_closed(const std::vector<Submap>& closed) {
@@ -113,18 +162,92 @@ FrameMeasurement VideoFrontEnd::measure(const cv::Mat& gray, const PredictedMeas
 std::vector<FeatureCandidate> VideoFrontEnd::candidates(const cv::Mat& gray, const TrackerFrameReport& report,
                                                         VideoFrameStats* st) {
   std::vector<FeatureCandidate> out;
-  // The manager adds only when too few are matched; detecting otherwise would be wasted time.
-  if (static_cast<int>(report.matches.matched.size()) >= map_.min_visible_features) return out;
+  // The manager adds only when too few are matched, or a recalled corner while fewer than its
+  // maximum are; detecting otherwise would be wasted time.
+  const int matched = static_cast<int>(report.matches.matched.size());
+  const long newest_recalled = closed_count_ - 1 - std::max(0, options_.recall_skip_recent_submaps);
+  const bool recall = options_.describe_features && options_.recall_old_features && !recall_.empty() &&
+                      recall_.front().submap <= newest_recalled;
+  const bool only_recalled = matched >= map_.min_visible_features;
+  if (only_recalled && !(recall && matched < map_.max_visible_with_recalled)) return out;
   // A fresh start (the first frame, or the one after a lost track) has no features yet, even if
   // the submap that was just lost predicted some this frame.
   const bool fresh = report.matches.attempted.empty() && report.measured == 0;
   const std::vector<Eigen::Vector2d> none;
-  for (const DetectedCorner& dc : detect_in_empty_cells(gray, fresh ? none : predicted_in_image_, options_.detection)) {
-    StoredPatch sp = store_patch(gray, dc.pixel, SE3(), options_.warp, options_.search);
-    if (!sp.valid()) continue;
+  FeatureDetectionOptions detection = options_.detection;
+  if (recall) detection.max_per_cell = std::max(detection.max_per_cell, options_.recall_max_corners_per_cell);
+
+  struct Corner {
+    Eigen::Vector2d pixel;
+    int rank = 0;       // within its cell: 0 for the cell's best
+    int distance = -1;  // to the recalled old feature; -1: none
+    StoredPatch patch;
+    DescribedPixel described;
+  };
+  std::vector<Corner> corners;
+  std::map<int, int> per_cell;
+  for (const DetectedCorner& dc : detect_in_empty_cells(gray, fresh ? none : predicted_in_image_, detection)) {
+    Corner c;
+    c.pixel = dc.pixel;
+    c.rank = per_cell[dc.cell]++;
+    c.patch = store_patch(gray, dc.pixel, SE3(), options_.warp, options_.search);
+    if (!c.patch.valid()) continue;
+    corners.push_back(std::move(c));
+  }
+  if (recall && !corners.empty()) {
+    std::vector<Eigen::Vector2d> pixels;
+    for (const Corner& c : corners) pixels.push_back(c.pixel);
+    const std::vector<DescribedPixel> d = describer_.describe(gray, pixels);  // one call: one blur
+    for (size_t k = 0; k < corners.size(); ++k) {
+      corners[k].described = d[k];
+      if (!d[k].valid) continue;
+      // Best and second best over distinct ids: the hand-off puts one feature id in several
+      // submaps, and its copies must not void each other in the ratio test. Features still in
+      // the state are tracked, not recalled.
+      int best = std::numeric_limits<int>::max(), second = best;
+      long best_id = -1;
+      for (const RecallEntry& e : recall_) {
+        if (e.submap > newest_recalled) break;  // closing order: the rest are newer
+        if (patches_.count(e.id)) continue;
+        int dist = 0;
+        for (int b = 0; b < kOrbDescriptorBytes; b += 8) {
+          std::uint64_t x, y;
+          std::memcpy(&x, d[k].descriptor.data() + b, 8);
+          std::memcpy(&y, e.descriptor.data() + b, 8);
+          dist += static_cast<int>(std::bitset<64>(x ^ y).count());
+        }
+        if (e.id == best_id) {
+          best = std::min(best, dist);
+        } else if (dist < best) {
+          second = best;
+          best = dist;
+          best_id = e.id;
+        } else if (dist < second) {
+          second = dist;
+        }
+      }
+      if (best_id >= 0 && best <= options_.recall_max_hamming_bits &&
+          (second == std::numeric_limits<int>::max() || best < options_.recall_ratio * second))
+        corners[k].distance = best;
+    }
+  }
+  // The order the manager takes them in: the recalled corners first, closest match first (the
+  // detector's order breaks ties), then the others as the detector ranked them, keeping only as
+  // many per cell as without recall, so that an unrecalled start behaves as it always did.
+  std::vector<std::tuple<int, int, size_t>> order;  // (group, key, index)
+  for (size_t k = 0; k < corners.size(); ++k) {
+    if (corners[k].distance >= 0)
+      order.emplace_back(0, corners[k].distance, k);
+    else if (!only_recalled && corners[k].rank < options_.detection.max_per_cell)
+      order.emplace_back(1, 0, k);
+  }
+  std::stable_sort(order.begin(), order.end());
+  for (const auto& [group, key, k] : order) {
     const long id = next_id_++;
-    pending_[id] = std::move(sp);
-    out.push_back({id, dc.pixel});
+    pending_[id] = std::move(corners[k].patch);
+    if (corners[k].described.valid) pending_descriptors_[id] = corners[k].described.descriptor;
+    out.push_back({id, corners[k].pixel, group == 0});
+    if (group == 0) ++st->recalled;
   }
   st->detected += static_cast<long>(out.size());
   return out;

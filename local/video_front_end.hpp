@@ -6,6 +6,16 @@
 //   cells start as inverse-depth features (the map manager decides which).
 // Start-up needs no known target: the first frame's corners start as inverse-depth features
 // (ρ0 = 1 ± 1 per metre), the gauge is the first camera, and the scale is arbitrary.
+// Appearance: each feature the manager starts also gets an ORB descriptor at its first pixel
+// (local/orb_appearance.hpp); a closed submap carries those of its features in
+// Submap::appearance, which is what the global layer recognises a revisited place by.
+// Recall (loop-aware selection): new features start only in empty cells and only when too few
+// are matched, so on a revisit the detector rarely re-picks the corners an old submap holds,
+// and the appearance index then finds too few common points for the Sim(3) RANSAC. So when
+// corners are wanted, more of them per cell are detected and described (one ORB call), and
+// the ones whose descriptor matches a feature of an older, non-adjacent closed submap go to
+// the manager first: the revisit re-selects the old points, under new ids (the global layer's
+// appearance candidates then see them as descriptor matches between the two submaps).
 #include <Eigen/Core>
 #include <map>
 #include <opencv2/core.hpp>
@@ -13,6 +23,7 @@
 
 #include "local/active_search.hpp"
 #include "local/feature_detection.hpp"
+#include "local/orb_appearance.hpp"
 #include "local/patch_warp.hpp"
 #include "local/submap_builder.hpp"
 
@@ -24,6 +35,16 @@ struct VideoFrontEndOptions {
   FeatureDetectionOptions detection;
   int max_measured_features = 30;  // the per-frame budget of active searches
   bool warp_templates = true;      // false: match the stored patch as it was cut
+  bool describe_features = true;   // ORB descriptors for appearance loop detection
+  OrbAppearanceOptions appearance;
+  // Recall (see the header comment). Needs describe_features.
+  bool recall_old_features = true;
+  int recall_max_corners_per_cell = 8;  // detected per empty cell when recalling
+  int recall_max_hamming_bits = 50;     // of 256: the global layer's acceptance limit
+  double recall_ratio = 0.8;            // best < ratio · best of another feature id
+  // The closed submaps just before the current one are not recalled from: the predecessor
+  // covers the same view, and the global layer does not match against it either.
+  int recall_skip_recent_submaps = 1;
 };
 
 // What the front end did in one frame.
@@ -34,6 +55,7 @@ struct VideoFrameStats {
   long warp_refused = 0;        // the predicted view changed the patch too much to warp it
   long warp_unavailable = 0;    // no plane to warp with (searched with the unwarped patch)
   long detected = 0;            // corners offered to the map manager
+  long recalled = 0;            // of those, matching a feature of an older submap (offered first)
 };
 
 struct VideoFrameResult {
@@ -53,6 +75,11 @@ class VideoFrontEnd {
 
   size_t stored_patches() const { return patches_.size(); }
 
+  // Fills Submap::appearance of submaps closed by the builder outside process() (its finish()):
+  // the descriptors of their features, those with a position in the record. process() does
+  // this itself for the submaps it returns.
+  void describe_closed(std::vector<Submap>* closed) const;
+
  private:
   FrameMeasurement measure(const cv::Mat& gray, const PredictedMeasurements& predicted, const std::vector<long>& ids,
                            const FilterState& state, VideoFrameStats* stats);
@@ -66,6 +93,20 @@ class VideoFrontEnd {
   MapManagementOptions map_;
   std::map<long, StoredPatch> patches_;  // by feature id, poses in the current base
   std::map<long, StoredPatch> pending_;  // candidates of this frame, until the manager decides
+  OrbDescriber describer_;
+  std::map<long, OrbDescriptor> descriptors_;  // by feature id, the features in the state
+  std::map<long, OrbDescriptor> pending_descriptors_;  // this frame's described candidates
+  // What recall matches against: the described features of every closed submap, in closing
+  // order (a vector, so ties and order never depend on hashing). Searched exhaustively: a
+  // detection frame has a few dozen corners and a submap some 30 descriptors, so a run of a
+  // hundred submaps costs ~10^5 popcounts per detection frame.
+  struct RecallEntry {
+    long submap = 0;  // closing order, 0, 1, …
+    long id = 0;
+    OrbDescriptor descriptor{};
+  };
+  std::vector<RecallEntry> recall_;
+  long closed_count_ = 0;
   std::vector<Eigen::Vector2d> predicted_in_image_;  // this frame's, for detection
   long next_id_ = 0;
 };

@@ -1,0 +1,122 @@
+#include "global/appearance_index.hpp"
+
+#include <algorithm>
+#include <cstring>
+#include <map>
+#include <random>
+
+namespace srslam {
+
+int hamming_distance(const BinaryDescriptor& a, const BinaryDescriptor& b) {
+  int bits = 0;
+  for (int w = 0; w < kAppearanceDescriptorBytes; w += 8) {
+    std::uint64_t x = 0, y = 0;
+    std::memcpy(&x, a.data() + w, 8);
+    std::memcpy(&y, b.data() + w, 8);
+    bits += __builtin_popcountll(x ^ y);
+  }
+  return bits;
+}
+
+AppearanceIndex::AppearanceIndex(const AppearanceIndexOptions& options) : options_(options) {
+  options_.key_bits = std::clamp(options_.key_bits, 1, 24);
+  options_.tables = std::max(1, options_.tables);
+  std::mt19937_64 rng(options_.seed);
+  const int total_bits = 8 * kAppearanceDescriptorBytes;
+  bits_.resize(static_cast<size_t>(options_.tables));
+  for (std::vector<int>& bits : bits_) {
+    // Distinct bits within a key: a repeated bit would only halve the buckets in use.
+    std::vector<char> used(static_cast<size_t>(total_bits), 0);
+    while (static_cast<int>(bits.size()) < options_.key_bits) {
+      const int b = static_cast<int>(rng() % static_cast<std::uint64_t>(total_bits));
+      if (used[static_cast<size_t>(b)]) continue;
+      used[static_cast<size_t>(b)] = 1;
+      bits.push_back(b);
+    }
+  }
+  buckets_.assign(static_cast<size_t>(options_.tables),
+                  std::vector<std::vector<int>>(static_cast<size_t>(1) << options_.key_bits));
+}
+
+std::uint32_t AppearanceIndex::key(int table, const BinaryDescriptor& d) const {
+  std::uint32_t k = 0;
+  for (const int b : bits_[static_cast<size_t>(table)])
+    k = (k << 1) | ((d[static_cast<size_t>(b >> 3)] >> (b & 7)) & 1u);
+  return k;
+}
+
+void AppearanceIndex::add(int submap, const std::vector<BinaryDescriptor>& descriptors) {
+  for (size_t i = 0; i < descriptors.size(); ++i) {
+    const int e = static_cast<int>(entries_.size());
+    entries_.push_back(Entry{submap, static_cast<int>(i), descriptors[i]});
+    for (int t = 0; t < options_.tables; ++t) buckets_[static_cast<size_t>(t)][key(t, descriptors[i])].push_back(e);
+  }
+}
+
+std::vector<AppearanceCandidate> AppearanceIndex::query(const std::vector<BinaryDescriptor>& query,
+                                                        const std::vector<char>& skipped, int min_matches,
+                                                        int max_candidates) const {
+  const auto is_skipped = [&](int submap) {
+    return submap >= 0 && submap < static_cast<int>(skipped.size()) && skipped[static_cast<size_t>(submap)] != 0;
+  };
+  struct Hit {
+    int submap, entry, distance;
+  };
+  std::map<int, std::vector<AppearanceMatch>> by_submap;  // ordered: deterministic output
+  std::vector<int> near;
+  std::vector<Hit> hits;
+  for (size_t q = 0; q < query.size(); ++q) {
+    near.clear();
+    for (int t = 0; t < options_.tables; ++t) {
+      const std::vector<int>& bucket = buckets_[static_cast<size_t>(t)][key(t, query[q])];
+      near.insert(near.end(), bucket.begin(), bucket.end());
+    }
+    std::sort(near.begin(), near.end());
+    near.erase(std::unique(near.begin(), near.end()), near.end());
+    hits.clear();
+    for (const int e : near) {
+      const Entry& entry = entries_[static_cast<size_t>(e)];
+      if (is_skipped(entry.submap)) continue;
+      hits.push_back(Hit{entry.submap, e, hamming_distance(query[q], entry.descriptor)});
+    }
+    std::sort(hits.begin(), hits.end(), [](const Hit& a, const Hit& b) {
+      if (a.submap != b.submap) return a.submap < b.submap;
+      return a.distance != b.distance ? a.distance < b.distance : a.entry < b.entry;
+    });
+    for (size_t i = 0; i < hits.size();) {
+      size_t j = i + 1;
+      while (j < hits.size() && hits[j].submap == hits[i].submap) ++j;
+      const Hit& best = hits[i];
+      // A second best that the hashing did not bring up counts as far: the test then rests on
+      // the absolute distance alone.
+      const bool distinct = j == i + 1 || best.distance < options_.ratio * hits[i + 1].distance;
+      if (best.distance <= options_.max_hamming_distance && distinct)
+        by_submap[best.submap].push_back(
+            AppearanceMatch{static_cast<int>(q), entries_[static_cast<size_t>(best.entry)].index, best.distance});
+      i = j;
+    }
+  }
+
+  std::vector<AppearanceCandidate> out;
+  for (auto& [submap, matches] : by_submap) {
+    // One query per stored entry: the closest keeps it (ties: the lower query index).
+    std::sort(matches.begin(), matches.end(), [](const AppearanceMatch& a, const AppearanceMatch& b) {
+      if (a.entry != b.entry) return a.entry < b.entry;
+      return a.distance != b.distance ? a.distance < b.distance : a.query < b.query;
+    });
+    matches.erase(std::unique(matches.begin(), matches.end(),
+                              [](const AppearanceMatch& a, const AppearanceMatch& b) { return a.entry == b.entry; }),
+                  matches.end());
+    if (static_cast<int>(matches.size()) < min_matches) continue;
+    std::sort(matches.begin(), matches.end(),
+              [](const AppearanceMatch& a, const AppearanceMatch& b) { return a.query < b.query; });
+    out.push_back(AppearanceCandidate{submap, std::move(matches)});
+  }
+  std::stable_sort(out.begin(), out.end(), [](const AppearanceCandidate& a, const AppearanceCandidate& b) {
+    return a.matches.size() > b.matches.size();  // stable: equal counts stay in ascending submap order
+  });
+  if (out.size() > static_cast<size_t>(std::max(0, max_candidates))) out.resize(static_cast<size_t>(std::max(0, max_candidates)));
+  return out;
+}
+
+}  // namespace srslam
