@@ -1,8 +1,6 @@
 #include "common/calibration_io.hpp"
 
-#include <unistd.h>
 
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -12,7 +10,9 @@
 
 #include <opencv2/core.hpp>
 
+#include "common/atomic_file.hpp"
 #include "common/error.hpp"
+#include "common/file_storage_open.hpp"
 
 namespace srslam {
 namespace {
@@ -220,59 +220,11 @@ std::string real_text(double value) {
   return text;
 }
 
-void write_file_atomically(const std::string& path, const std::string& content) {
-  const std::string temporary = path + ".tmp";
-  std::FILE* file = std::fopen(temporary.c_str(), "wb");
-  if (!file) {
-    throw InputError(path + ": cannot write '" + temporary + "': " + std::strerror(errno));
-  }
-  // Remember the first failure: later calls may overwrite errno.
-  int first_errno = 0;
-  auto note = [&first_errno](bool ok) {
-    if (!ok && first_errno == 0) first_errno = errno != 0 ? errno : EIO;
-  };
-  errno = 0;
-  note(std::fwrite(content.data(), 1, content.size(), file) == content.size());
-  note(std::fflush(file) == 0);
-  // Without fsync a crash after the rename could leave an empty file under the final name.
-  note(::fsync(fileno(file)) == 0);
-  note(std::fclose(file) == 0);
-  if (first_errno != 0) {
-    std::remove(temporary.c_str());
-    throw InputError(path + ": cannot write '" + temporary + "': " + std::strerror(first_errno));
-  }
-  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
-    const int rename_errno = errno;
-    std::remove(temporary.c_str());
-    throw InputError(path + ": cannot rename '" + temporary + "' into place: " +
-                     std::strerror(rename_errno));
-  }
-}
-
 }  // namespace
 
 CameraIntrinsics read_calibration(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) {
-    throw InputError(path + ": cannot open calibration file: no such file");
-  }
-  if (!std::filesystem::is_regular_file(path, ec)) {
-    throw InputError(path + ": cannot open calibration file: not a regular file");
-  }
   cv::FileStorage storage;
-  bool opened = false;
-  try {
-    opened = storage.open(path, cv::FileStorage::READ);
-  } catch (const cv::Exception& e) {
-    throw InputError(path + ": not a valid YAML/XML/JSON calibration file (OpenCV: " + e.err +
-                     ")");
-  } catch (const std::exception& e) {
-    // OpenCV's parser lets some damaged input out as a standard exception: std::length_error
-    // for "%YAML:1.0\n :".
-    throw InputError(path + ": not a valid YAML/XML/JSON calibration file (OpenCV: " +
-                     e.what() + ")");
-  }
-  if (!opened) throw InputError(path + ": cannot open calibration file");
+  open_settings_storage(storage, path, "calibration file");
 
   const cv::FileNode root = storage.root();
   const Fields fields(path, root);

@@ -1,5 +1,6 @@
 #pragma once
-// Camera calibration files, read through cv::FileStorage (YAML, XML or JSON).
+// Camera calibration files, read through cv::FileStorage (YAML or JSON; XML is refused, see
+// common/file_storage_open.hpp).
 #include <string>
 
 #include "common/camera.hpp"

@@ -4,21 +4,14 @@
 #include <opencv2/core.hpp>
 
 #include "common/error.hpp"
+#include "common/file_storage_open.hpp"
 
 namespace srslam {
 
 ConfigReader::ConfigReader(const std::string& path) : path_(path) {
   if (path.empty()) return;
   fs_ = std::make_unique<cv::FileStorage>();
-  bool opened = false;
-  try {
-    opened = fs_->open(path, cv::FileStorage::READ | cv::FileStorage::FORMAT_YAML);
-  } catch (const cv::Exception& e) {
-    throw InputError(path + ": not a valid YAML config: " + e.err);
-  } catch (const std::exception& e) {  // OpenCV's parser: std::length_error for "%YAML:1.0\n{ :"
-    throw InputError(path + ": not a valid YAML config: " + e.what());
-  }
-  if (!opened) throw InputError(path + ": cannot open config file");
+  open_settings_storage(*fs_, path, "config file");
   const cv::FileNode root = fs_->root();
   if (!root.isMap() && !root.empty()) throw InputError(path + ": top level must be a map of keys");
   if (root.isMap())  // keys() of an empty document's root throws a cv::Exception

@@ -7,6 +7,27 @@
 #include "common/error.hpp"
 
 namespace srslam {
+namespace {
+
+// "%YAML:1.0" or "%YAML 1.2", optionally followed by blanks. OpenCV 4.6's YAML parser loops
+// forever on some files whose directive runs into the first key ("%YAML:1.Mkey: …", found by
+// fuzz_calibration), so anything else starting with '%' is refused before it gets there.
+bool well_formed_yaml_directive(const std::string& line) {
+  size_t i = 5;
+  if (line.compare(0, 5, "%YAML") != 0 || i >= line.size() || (line[i] != ':' && line[i] != ' ')) return false;
+  ++i;
+  const auto digits = [&] {
+    const size_t from = i;
+    while (i < line.size() && line[i] >= '0' && line[i] <= '9') ++i;
+    return i > from;
+  };
+  if (!digits() || i >= line.size() || line[i] != '.') return false;
+  ++i;
+  if (!digits()) return false;
+  return line.find_first_not_of(" \t\r", i) == std::string::npos;
+}
+
+}  // namespace
 
 void open_settings_storage(cv::FileStorage& storage, const std::string& path, const std::string& what) {
   std::error_code ec;
@@ -25,6 +46,8 @@ void open_settings_storage(cv::FileStorage& storage, const std::string& path, co
   const size_t first = text.find_first_not_of(" \t\r\n");
   if (first != std::string::npos && text[first] == '<')
     throw InputError(path + ": " + what + " looks like XML, which is not read; write it as YAML or JSON");
+  if (text.compare(0, 1, "%") == 0 && !well_formed_yaml_directive(text.substr(0, text.find('\n'))))
+    throw InputError(path + ": " + what + ": the first line is not a YAML directive like '%YAML:1.0'");
   int format = cv::FileStorage::FORMAT_YAML;
   if (first != std::string::npos && text[first] == '{') {
     // OpenCV takes JSON only when '{' is the very first byte and the format is left to it.

@@ -3,7 +3,8 @@
 // without handing it input its parsers are known to crash on. OpenCV 4.6's XML parser
 // dereferences a null pointer on a damaged header (fuzz_calibration found `<?xml vern=` with
 // a NUL byte), so files are read as YAML or JSON only, chosen by their first character, and
-// text with a NUL byte is refused before any parser sees it.
+// text with a NUL byte is refused before any parser sees it. Its YAML parser also loops forever
+// on a damaged "%YAML" directive line, so that line must be well formed.
 #include <opencv2/core.hpp>
 #include <string>
 

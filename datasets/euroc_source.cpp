@@ -11,6 +11,7 @@
 #include <opencv2/core.hpp>
 
 #include "common/error.hpp"
+#include "common/file_storage_open.hpp"
 #include "datasets/image_sequence_source.hpp"
 #include "datasets/layout_sources.hpp"
 
@@ -74,8 +75,8 @@ class SensorYaml {
  public:
   explicit SensorYaml(const std::string& path) : path_(path) {
     try {
-      storage_.open(path, cv::FileStorage::READ);
-    } catch (const cv::Exception&) {
+      open_settings_storage(storage_, path, "sensor file");
+    } catch (const InputError&) {
       storage_.release();
     }
     if (!storage_.isOpened()) scan();
@@ -260,7 +261,7 @@ std::unique_ptr<FrameSource> open_euroc_folder(const std::string& dir,
     info.groundtruth_format = GroundTruthFormat::euroc_csv;
   }
   info.fps = options.fps > 0 ? options.fps : info.calibration->fps;
-  return open_image_sequence(std::move(entries), std::move(info));
+  return open_image_sequence(std::move(entries), std::move(info), options.rescale_calibration);
 }
 
 }  // namespace srslam

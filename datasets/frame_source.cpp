@@ -36,15 +36,9 @@ std::unique_ptr<FrameSource> open_video_in_folder(const fs::path& video, const f
   info.path = dir.string();
   const fs::path calib = dir / "calib.yaml";
   if (fs::is_regular_file(calib)) {
-    info.calibration = read_calibration(calib.string());
+    info.calibration = calibration_for_frames(read_calibration(calib.string()), calib.string(), info.image_size,
+                                              video.string(), options.rescale_calibration);
     info.calibration_path = calib.string();
-    if (info.calibration->width != info.image_size.width ||
-        info.calibration->height != info.image_size.height) {
-      throw InputError(video.string() + ": frames are " + std::to_string(info.image_size.width) + "x" +
-                       std::to_string(info.image_size.height) + " but " + calib.string() + " is for " +
-                       std::to_string(info.calibration->width) + "x" +
-                       std::to_string(info.calibration->height));
-    }
   }
   const fs::path groundtruth = dir / "groundtruth.txt";
   if (fs::is_regular_file(groundtruth)) {
@@ -75,6 +69,36 @@ const char* to_string(TimestampOrigin origin) {
     case TimestampOrigin::fps: return "fps";
   }
   return "?";
+}
+
+std::string size_text(const cv::Size& size) {
+  return std::to_string(size.width) + "x" + std::to_string(size.height);
+}
+
+CameraIntrinsics rescale_calibration(const CameraIntrinsics& c, cv::Size frames, const std::string& calib_path) {
+  if (c.width == frames.width && c.height == frames.height) return c;
+  const double sx = static_cast<double>(frames.width) / c.width, sy = static_cast<double>(frames.height) / c.height;
+  if (!(c.width > 0 && c.height > 0 && frames.width > 0 && frames.height > 0) ||
+      std::abs(sx - sy) > 0.01 * std::max(sx, sy)) {
+    throw InputError(calib_path + ": calibration is " + size_text({c.width, c.height}) + ", the frames are " +
+                     size_text(frames) + ": another aspect ratio, so --rescale-calib cannot scale it");
+  }
+  CameraIntrinsics r = c;
+  r.fx = c.fx * sx;
+  r.fy = c.fy * sy;
+  r.cx = (c.cx + 0.5) * sx - 0.5;
+  r.cy = (c.cy + 0.5) * sy - 0.5;
+  r.width = frames.width;
+  r.height = frames.height;
+  return r;
+}
+
+CameraIntrinsics calibration_for_frames(const CameraIntrinsics& calibration, const std::string& calib_path,
+                                        cv::Size frames, const std::string& frames_path, bool rescale) {
+  if (calibration.width == frames.width && calibration.height == frames.height) return calibration;
+  if (rescale) return rescale_calibration(calibration, frames, calib_path);
+  throw InputError(frames_path + ": frames are " + size_text(frames) + " but " + calib_path + " is for " +
+                   size_text({calibration.width, calibration.height}) + " (--rescale-calib scales it)");
 }
 
 cv::Mat to_gray8(const cv::Mat& image) {

@@ -60,8 +60,9 @@ class FrameSource {
  public:
   virtual ~FrameSource() = default;
   // Fills *out with the next frame; false at the end. Throws InputError for an image that
-  // does not decode or whose size differs from the first; a video that stops decoding early
-  // is not an error but sets truncated().
+  // does not decode or whose size differs from the first, and for a video with a frame that
+  // does not decode before one that does (damaged in the middle); a video that stops
+  // decoding early for good is not an error but sets truncated().
   virtual bool next(Frame* out) = 0;
   // True once next() has returned false on a video that delivered fewer frames than its
   // container announced. Always false for image sequences (a missing image is an error).
@@ -78,7 +79,26 @@ struct FrameSourceOptions {
   // that the container's rate is wrong); for image folders without numeric names it sets the
   // spacing; layouts with listed timestamps keep them and only report this rate.
   double fps = 0.0;
+  // A layout calibration (calib.yaml, sensor.yaml) for another image size than the frames is
+  // an error unless this is set; then it is scaled to the frames (rescale_calibration below).
+  bool rescale_calibration = false;
 };
+
+// "640x480".
+std::string size_text(const cv::Size& size);
+
+// `calibration` (read from `calib_path`) scaled to frames of `frames`: fx and cx by the ratio
+// of the widths, fy and cy by that of the heights, about pixel centres ((c + 0.5)·s − 0.5);
+// distortion acts on normalised coordinates and is kept. Throws InputError naming calib_path
+// when the aspect ratios differ by more than 1 % (a crop, not a scaling).
+CameraIntrinsics rescale_calibration(const CameraIntrinsics& calibration, cv::Size frames,
+                                     const std::string& calib_path);
+
+// The calibration a source's frames are measured with: `calibration` itself when its size is
+// the frames', else rescaled when `rescale` is set, else an InputError naming calib_path and
+// frames_path with both sizes.
+CameraIntrinsics calibration_for_frames(const CameraIntrinsics& calibration, const std::string& calib_path,
+                                        cv::Size frames, const std::string& frames_path, bool rescale);
 
 // Detects the kind from the path:
 //   a file                           -> video

@@ -113,7 +113,7 @@ std::unique_ptr<FrameSource> open_image_folder(const std::string& dir,
     for (size_t i = 0; i < entries.size(); ++i) entries[i].timestamp_s = static_cast<double>(i) / info.fps;
     info.timestamps = TimestampOrigin::fps;
   }
-  return open_image_sequence(std::move(entries), std::move(info));
+  return open_image_sequence(std::move(entries), std::move(info), options.rescale_calibration);
 }
 
 }  // namespace srslam

@@ -9,25 +9,23 @@
 namespace srslam {
 namespace {
 
-std::string size_text(const cv::Size& size) {
-  return std::to_string(size.width) + "x" + std::to_string(size.height);
-}
-
 class ImageSequenceSource : public FrameSource {
  public:
-  ImageSequenceSource(std::vector<ImageEntry> entries, SourceInfo info)
+  ImageSequenceSource(std::vector<ImageEntry> entries, SourceInfo info, bool rescale_calibration)
       : entries_(std::move(entries)) {
     info_ = std::move(info);
     info_.frame_count = static_cast<long>(entries_.size());
     first_ = load(entries_.front());
     info_.image_size = first_.size();
     // A calibration describes one resolution; images of another would be measured wrongly.
+    if (info_.calibration && rescale_calibration)
+      info_.calibration = srslam::rescale_calibration(*info_.calibration, first_.size(), info_.calibration_path);
     if (info_.calibration && (info_.calibration->width != first_.cols ||
                               info_.calibration->height != first_.rows)) {
       throw InputError(entries_.front().path + ": image is " + size_text(first_.size()) +
                        " but " + info_.calibration_path + " is for " +
                        std::to_string(info_.calibration->width) + "x" +
-                       std::to_string(info_.calibration->height));
+                       std::to_string(info_.calibration->height) + " (--rescale-calib scales it)");
     }
   }
 
@@ -66,8 +64,9 @@ class ImageSequenceSource : public FrameSource {
 
 }  // namespace
 
-std::unique_ptr<FrameSource> open_image_sequence(std::vector<ImageEntry> entries, SourceInfo info) {
-  return std::make_unique<ImageSequenceSource>(std::move(entries), std::move(info));
+std::unique_ptr<FrameSource> open_image_sequence(std::vector<ImageEntry> entries, SourceInfo info,
+                                                 bool rescale_calibration) {
+  return std::make_unique<ImageSequenceSource>(std::move(entries), std::move(info), rescale_calibration);
 }
 
 }  // namespace srslam

@@ -18,6 +18,9 @@ struct ImageEntry {
 // Decodes the first image to learn the size (InputError if it does not decode) and fills
 // info.image_size and info.frame_count; later images of another size are an InputError naming
 // the file. Entries must be non-empty with strictly increasing timestamps (the callers check).
-std::unique_ptr<FrameSource> open_image_sequence(std::vector<ImageEntry> entries, SourceInfo info);
+// A calibration in `info` for another size than the images is an error, or scaled to them
+// with `rescale_calibration` (frame_source.hpp).
+std::unique_ptr<FrameSource> open_image_sequence(std::vector<ImageEntry> entries, SourceInfo info,
+                                                 bool rescale_calibration = false);
 
 }  // namespace srslam

@@ -65,7 +65,7 @@ std::unique_ptr<FrameSource> open_tum_folder(const std::string& dir,
     info.calibration_path = calib;
   }
   info.fps = options.fps > 0 ? options.fps : (info.calibration ? info.calibration->fps : 30.0);
-  return open_image_sequence(std::move(entries), std::move(info));
+  return open_image_sequence(std::move(entries), std::move(info), options.rescale_calibration);
 }
 
 }  // namespace srslam

@@ -6,7 +6,7 @@ include(GoogleTest)
 # because the sanitized build runs about three times slower: the long lockstep-identity runs and
 # the world generator, whose code the shorter filter, feature and dataset tests also reach.
 set(SRSLAM_NOT_SANITIZED test_filter_identity test_filter_lifecycle_identity test_synthetic_world
-                         test_run_resume test_fault_injection)
+                         test_run_resume test_fault_injection test_bad_input test_frame_faults)
 add_custom_target(sanitize_tests)
 add_dependencies(sanitize_tests srslam)  # test_cli runs the executable
 function(srslam_test name)
@@ -83,3 +83,20 @@ srslam_test(test_file_storage_open)
 srslam_test(test_submap_joining)
 srslam_test(test_joining_matches_single_filter)
 srslam_test(test_render_world)
+# The catalogue of bad input and the frame faults of a video run (issue "Reliability"): they
+# run the built executable on small rendered loops.
+srslam_test(test_bad_input)
+add_dependencies(test_bad_input srslam)
+srslam_test(test_frame_faults)
+add_dependencies(test_frame_faults srslam)
+foreach(t test_bad_input test_frame_faults)  # tests/render_cache.hpp
+  target_compile_definitions(${t} PRIVATE SRSLAM_TEST_CACHE="${CMAKE_CURRENT_BINARY_DIR}/render_cache")
+endforeach()
+srslam_test(test_appearance_loops)
+# There and back on lab_wall (issue 6, item 8): a real sequence built in the test, 25–40 s.
+add_executable(test_there_and_back test_there_and_back.cpp)
+target_link_libraries(test_there_and_back PRIVATE srslam_apps GTest::gtest GTest::gtest_main)
+target_compile_definitions(test_there_and_back PRIVATE SRSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                                       SRSLAM_BINARY="$<TARGET_FILE:srslam>")
+add_dependencies(test_there_and_back srslam)
+gtest_discover_tests(test_there_and_back DISCOVERY_TIMEOUT 60 PROPERTIES LABELS regression TIMEOUT 300)

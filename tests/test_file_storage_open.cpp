@@ -69,6 +69,17 @@ TEST_F(SettingsStorage, YamlAndJsonParse) {
   EXPECT_EQ(static_cast<double>(json["fx"]), 7.25);
 }
 
+// fuzz_calibration, session 4: OpenCV's YAML parser never returned on this file.
+TEST_F(SettingsStorage, DamagedYamlDirectiveIsRefusedBeforeOpenCvLoopsOnIt) {
+  const std::string path = write("loop.yaml",
+                                 "%YAML:1.Mtype_idL:1ix: !!opencv-\n   rows: 3\n   cols: 3\n   dt: f\n"
+                                 "   data: [ 458.654, 0., 367.215, 0., 457.296, 248.375, 0.,10., 1. ]\nd.\n-");
+  EXPECT_NE(refusal(path).find("not a YAML directive"), std::string::npos);
+  cv::FileStorage ok;
+  open_settings_storage(ok, write("ok.yaml", "%YAML 1.2  \r\nfx: 2\n"), "test file");
+  EXPECT_EQ(static_cast<double>(ok["fx"]), 2.0);
+}
+
 TEST_F(SettingsStorage, DamagedYamlIsAnInputError) {
   const std::string path = write("bad.yaml", "%YAML:1.0\n :");
   const std::string m = refusal(path);

@@ -19,6 +19,10 @@ void add_run_command(CLI::App& app) {
                   "Dataset folder (the on-disk format of `srslam simulate`), video file, image folder, TUM or EuRoC layout");
   sub->add_option("--calib", o->calib_path, "Calibration file for a video input (default: the layout's calib.yaml)");
   sub->add_option("--fps", o->fps, "Frame rate of a video input (replaces the container's timestamps)");
+  sub->add_flag("--rescale-calib", o->rescale_calib,
+                "Scale a calibration made for another image size (same aspect ratio) to the frames");
+  sub->add_option("--inject-frame-fault", o->frame_faults,
+                  "Test hook, video inputs: damage frames, KIND:FIRST:COUNT with KIND blank|drop|blur|occlude (repeatable)");
   sub->add_option("--out", o->out_dir, "Output folder");
   sub->add_option("--gt", o->gt_path, "Ground truth (TUM) to evaluate against; default: the dataset's own");
   sub->add_option("--config", o->config_path, "YAML file of tunables (see --print-config)");

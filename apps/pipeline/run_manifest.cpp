@@ -45,6 +45,8 @@ void write_run_manifest(const RunOptions& o) {
   j["input"] = absolute(o.input_dir);
   j["calib"] = absolute(o.calib_path);
   j["fps"] = o.fps;
+  j["rescale_calib"] = o.rescale_calib;
+  j["frame_faults"] = o.frame_faults;
   j["gt"] = absolute(o.gt_path);
   j["has_config"] = !o.config_path.empty();
   j["deterministic"] = o.deterministic;
@@ -72,6 +74,9 @@ RunOptions read_run_manifest(const std::string& out) {
   o.input_dir = required<std::string>(j, path, "input");
   o.calib_path = required<std::string>(j, path, "calib");
   o.fps = required<double>(j, path, "fps");
+  // Written since the frame-fault hook; absent in the manifests of older runs.
+  if (j.contains("rescale_calib")) o.rescale_calib = required<bool>(j, path, "rescale_calib");
+  if (j.contains("frame_faults")) o.frame_faults = required<std::vector<std::string>>(j, path, "frame_faults");
   o.gt_path = required<std::string>(j, path, "gt");
   if (required<bool>(j, path, "has_config")) o.config_path = config_copy_path(out);
   o.deterministic = required<bool>(j, path, "deterministic");

@@ -24,6 +24,7 @@
 #include "common/submap_io.hpp"
 #include "common/trajectory_metrics.hpp"
 #include "datasets/dataset.hpp"
+#include "datasets/frame_faults.hpp"
 #include "global/trajectory_assembly.hpp"
 
 namespace srslam {
@@ -150,14 +151,25 @@ void write_plots(const std::string& out, const Trajectory& gt, const Trajectory&
 
 }  // namespace
 
-int run_slam(const RunOptions& o) {
+namespace {
+
+// The run itself; `*summary_written` is set once OUT/summary.json exists (with "completed":
+// false), so that run_slam can say there why the run stopped.
+int run_slam_outputs(const RunOptions& o, bool* summary_written) {
   const auto t_start = Clock::now();
   if (o.input_dir.empty()) throw InputError("run: --input is required");
   if (o.out_dir.empty()) throw InputError("run: --out is required");
   // A video or an image sequence goes through the video front end (apps/pipeline/video_run_loop.hpp).
   const bool video = !is_observation_dataset(o.input_dir);
+  std::vector<FrameFault> frame_faults;
+  for (const std::string& text : o.frame_faults) frame_faults.push_back(parse_frame_fault(text));
+  if (!video && !frame_faults.empty())
+    throw InputError(o.input_dir + ": --inject-frame-fault needs a video or image input, this is an observation dataset");
   VideoInput vin;
-  if (video) vin = open_video_input(o.input_dir, o.calib_path, o.fps);
+  if (video) {
+    vin = open_video_input(o.input_dir, o.calib_path, o.fps, o.rescale_calib);
+    vin.source = with_frame_faults(std::move(vin.source), frame_faults);
+  }
   PipelineConfig cfg = video ? read_pipeline_config(o.config_path, video_pipeline_defaults())
                              : read_pipeline_config(o.config_path);
   Dataset data;
@@ -166,6 +178,10 @@ int run_slam(const RunOptions& o) {
   else
     data = read_dataset(o.input_dir);
   const Trajectory gt = !o.gt_path.empty() ? read_tum_trajectory(o.gt_path) : video ? vin.groundtruth : data.groundtruth;
+  // A ground truth file without a pose would silently leave the run unevaluated.
+  if (!o.gt_path.empty() && gt.empty()) throw InputError(o.gt_path + ": no poses (an empty ground truth)");
+  if (video && o.gt_path.empty() && !vin.source->info().groundtruth_path.empty() && gt.empty())
+    throw InputError(vin.source->info().groundtruth_path + ": no poses (an empty ground truth)");
   if (o.single_map) cfg.local.single_map = true;
   if (o.no_loop_closure) cfg.global.max_candidates_per_submap = 0;
   // The filter's OpenMP regions are small: one thread for them, the other core for the global
@@ -184,6 +200,7 @@ int run_slam(const RunOptions& o) {
   summary["completed"] = false;  // until the end: a run that dies says so
   summary["input"] = o.input_dir;
   write_file_atomically(out + "/summary.json", summary.dump(2) + "\n");
+  *summary_written = true;
 
   long frames = o.max_frames > 0 ? std::min<long>(o.max_frames, static_cast<long>(data.groundtruth.size()))
                                  : static_cast<long>(data.groundtruth.size());
@@ -239,6 +256,18 @@ int run_slam(const RunOptions& o) {
     tracked = v.frames_tracked;
     last_timestamp_s = v.last_timestamp_s;
     summary["front_end"] = video_loop_json(v);
+    // A video cut short (README, "Reliability"): the run goes on with the frames that decode,
+    // and says so on stderr and in the summary.
+    summary["truncated"] = v.truncated;
+    if (v.truncated)
+      std::fprintf(stderr, "srslam: warning: %s: the video stops decoding after %ld of the %ld frames its container announces (truncated); the run used those %ld\n",
+                   o.input_dir.c_str(), v.frames, vin.source->info().frame_count, v.frames);
+    if (!frame_faults.empty()) {
+      nlohmann::json injected = nlohmann::json::array();
+      for (const FrameFault& f : frame_faults)
+        injected.push_back({{"kind", to_string(f.kind)}, {"first", f.first}, {"count", f.count}});
+      summary["frame_faults"] = injected;
+    }
   }
   if (!video && frames > 0 && first_frame == 0) builder.start(0, data.groundtruth[0].timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
                                 ws.known_in_base);
@@ -399,6 +428,26 @@ int run_slam(const RunOptions& o) {
                 summary["ate_pose_graph"]["ate_rmse"].get<double>(), summary["ate_open_loop"]["ate_rmse"].get<double>());
   std::printf("\n");
   return 0;
+}
+
+}  // namespace
+
+int run_slam(const RunOptions& o) {
+  bool summary_written = false;
+  try {
+    return run_slam_outputs(o, &summary_written);
+  } catch (const InputError& e) {
+    // The run stopped early: summary.json already says "completed": false; add why, if the
+    // disk still takes it (an injected or real write failure may refuse this too).
+    if (summary_written) {
+      try {
+        const nlohmann::json summary = {{"completed", false}, {"input", o.input_dir}, {"error", e.what()}};
+        write_file_atomically(o.out_dir + "/summary.json", summary.dump(2) + "\n");
+      } catch (const InputError&) {
+      }
+    }
+    throw;
+  }
 }
 
 }  // namespace srslam

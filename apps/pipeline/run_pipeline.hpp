@@ -2,6 +2,7 @@
 // `srslam run`: Source → Tracker (SubmapBuilder) → SubmapStore (OUT/submaps) → GlobalMapper →
 // outputs (ARCHITECTURE.md, "One frame, one submap, one loop").
 #include <string>
+#include <vector>
 
 namespace srslam {
 
@@ -9,6 +10,8 @@ struct RunOptions {
   std::string input_dir;    // an on-disk dataset, or a video / image folder / TUM / EuRoC layout
   std::string calib_path;   // video inputs: overrides the layout's calibration
   double fps = 0;           // video inputs: > 0 replaces the container's rate and timestamps
+  bool rescale_calib = false;  // video inputs: scale a calibration of another size to the frames
+  std::vector<std::string> frame_faults;  // video inputs: injected faults, "KIND:FIRST:COUNT" (datasets/frame_faults.hpp)
   std::string out_dir;
   std::string gt_path;      // optional; else the dataset's own groundtruth.txt is the truth
   std::string config_path;  // optional YAML of tunables
@@ -16,12 +19,13 @@ struct RunOptions {
   bool no_loop_closure = false;
   bool single_map = false;        // one unbounded SRUKF map, no submaps (comparison)
   long max_frames = 0;            // 0: all
-  bool progress = true;
-  bool resume = false;            // continue the interrupted run in out_dir (run_command reads its run.json)           // drawn only when stderr is a terminal
+  bool progress = true;           // drawn only when stderr is a terminal
+  bool resume = false;            // continue the interrupted run in out_dir (run_command reads its run.json)
 };
 
 // Writes every output (README, "Outputs of srslam run"); returns 0. Throws InputError for bad
-// input; a run that stops early leaves summary.json with "completed": false.
+// input; a run that stops early leaves summary.json with "completed": false (and, when it can
+// still be written, "error": the message and the frames processed so far).
 int run_slam(const RunOptions& options);
 
 }  // namespace srslam

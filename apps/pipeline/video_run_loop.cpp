@@ -15,10 +15,11 @@ bool is_observation_dataset(const std::string& path) {
   return std::filesystem::is_regular_file(std::filesystem::path(path) / "observations.txt");
 }
 
-VideoInput open_video_input(const std::string& path, const std::string& calib_path, double fps) {
+VideoInput open_video_input(const std::string& path, const std::string& calib_path, double fps, bool rescale_calib) {
   VideoInput in;
   FrameSourceOptions so;
   so.fps = fps;
+  so.rescale_calibration = rescale_calib;
   in.source = open_frame_source(path, so);
   const SourceInfo& info = in.source->info();
   std::string from;
@@ -35,10 +36,7 @@ VideoInput open_video_input(const std::string& path, const std::string& calib_pa
   } else {
     throw InputError(path + ": no calibration in this layout or beside the file; give one with --calib FILE");
   }
-  if (in.calibration.width != info.image_size.width || in.calibration.height != info.image_size.height)
-    throw InputError(from + ": calibration is " + std::to_string(in.calibration.width) + "x" +
-                     std::to_string(in.calibration.height) + " but the frames of " + path + " are " +
-                     std::to_string(info.image_size.width) + "x" + std::to_string(info.image_size.height));
+  in.calibration = calibration_for_frames(in.calibration, from, info.image_size, path, rescale_calib);
   if (info.fps > 0) in.calibration.fps = info.fps;
   if (info.groundtruth_format == GroundTruthFormat::tum) in.groundtruth = read_tum_trajectory(info.groundtruth_path);
   if (info.groundtruth_format == GroundTruthFormat::euroc_csv)
@@ -106,7 +104,9 @@ VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& came
     progress.update(out.frames, "submap " + std::to_string(builder.current_submap_id()));
   }
   builder.finish();
-  keep(builder.take_closed());
+  std::vector<Submap> last = builder.take_closed();
+  front.describe_closed(&last);
+  keep(std::move(last));
   out.truncated = in.source->truncated();
   for (bool b : tracked) out.frames_tracked += b;
   return out;

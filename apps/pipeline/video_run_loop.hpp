@@ -27,8 +27,10 @@ struct VideoInput {
 };
 
 // Opens PATH as a frame source. The calibration is `calib_path` when given, else the layout's
-// own, else calib.yaml beside a video file; a calibration whose size differs from the frames is an error (InputError naming both).
-VideoInput open_video_input(const std::string& path, const std::string& calib_path, double fps);
+// own, else calib.yaml beside a video file; a calibration whose size differs from the frames is an error (InputError naming both),
+// or scaled to them with `rescale_calib` (--rescale-calib).
+VideoInput open_video_input(const std::string& path, const std::string& calib_path, double fps,
+                            bool rescale_calib = false);
 
 struct VideoLoopResult {
   long frames = 0;

@@ -9,6 +9,7 @@
 
 #include "common/config.hpp"
 #include "common/error.hpp"
+#include "common/file_storage_open.hpp"
 #include "tests/fuzz/fuzz_support.hpp"
 
 namespace {
@@ -36,7 +37,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   // plus one that is absent.
   std::vector<std::string> keys{"absent.key"};
   {
-    cv::FileStorage fs(path, cv::FileStorage::READ | cv::FileStorage::FORMAT_YAML);
+    cv::FileStorage fs;
+    open_settings_storage(fs, path, "config file");  // as the reader did: an InputError here is a finding
     const cv::FileNode root = fs.root();
     if (root.isMap())
       for (const std::string& key : root.keys()) keys.push_back(key);
