@@ -34,6 +34,16 @@ struct SearchResult {
   long positions_tested = 0;
 };
 
+// One search as it happened, for the annotated video (srslam run --viz): the ellipse scanned is
+// the n_sigma region of innovation_covariance_px2 around predicted_px.
+struct SearchTrace {
+  long id = 0;
+  Eigen::Vector2d predicted_px = Eigen::Vector2d::Zero();
+  Eigen::Matrix2d innovation_covariance_px2 = Eigen::Matrix2d::Identity();
+  bool found = false;
+  Eigen::Vector2d matched_px = Eigen::Vector2d::Zero();  // valid when found
+};
+
 // Scans every integer position inside the ellipse around `predicted` (clipped to the image and
 // to max_search_radius_px), returns the best NCC position refined to sub-pixel by fitting a
 // parabola through its neighbours in x and in y.

@@ -29,7 +29,7 @@ VideoFrameResult VideoFrontEnd::process(SubmapBuilder& builder, long frame, doub
   out.report = builder.process(
       frame, timestamp_s,
       [&](const PredictedMeasurements& p, const std::vector<long>& ids, const FilterState& s) {
-        return measure(gray, p, ids, s, &out.stats);
+        return measure(gray, p, ids, s, &out.stats, options_.record_searches ? &out.searches : nullptr);
       },
       [&](const FilterState&, const TrackerFrameReport& r) { return candidates(gray, r, &out.stats); });
   out.closed = builder.take_closed();
@@ -105,7 +105,8 @@ void VideoFrontEnd::follow_closed(const std::vector<Submap>& closed) {
 }
 
 FrameMeasurement VideoFrontEnd::measure(const cv::Mat& gray, const PredictedMeasurements& p,
-                                        const std::vector<long>& ids, const FilterState& s, VideoFrameStats* st) {
+                                        const std::vector<long>& ids, const FilterState& s, VideoFrameStats* st,
+                                        std::vector<SearchTrace>* traces) {
   FrameMeasurement m;
   const int r = options_.search.patch_radius_px;
   const Eigen::Index c = s.layout.camera_offset();
@@ -152,6 +153,9 @@ FrameMeasurement VideoFrontEnd::measure(const cv::Mat& gray, const PredictedMeas
     ++st->searched;
     const SearchResult res = search_in_ellipse(gray, tmpl, p.mean.segment<2>(2 * static_cast<Eigen::Index>(t)),
                                                p.innovation_covariance[t], options_.search);
+    if (traces)
+      traces->push_back({id, p.mean.segment<2>(2 * static_cast<Eigen::Index>(t)), p.innovation_covariance[t], res.found,
+                         res.pixel});
     if (!res.found) continue;
     m.seen[id] = res.pixel;
     ++st->found;

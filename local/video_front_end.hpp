@@ -35,6 +35,7 @@ struct VideoFrontEndOptions {
   FeatureDetectionOptions detection;
   int max_measured_features = 30;  // the per-frame budget of active searches
   bool warp_templates = true;      // false: match the stored patch as it was cut
+  bool record_searches = false;    // fill VideoFrameResult::searches (the annotated video)
   bool describe_features = true;   // ORB descriptors for appearance loop detection
   OrbAppearanceOptions appearance;
   // Recall (see the header comment). Needs describe_features.
@@ -62,6 +63,7 @@ struct VideoFrameResult {
   BuilderFrameReport report;
   std::vector<Submap> closed;  // taken from the builder this frame, in order
   VideoFrameStats stats;
+  std::vector<SearchTrace> searches;  // only with VideoFrontEndOptions::record_searches
 };
 
 class VideoFrontEnd {
@@ -82,7 +84,7 @@ class VideoFrontEnd {
 
  private:
   FrameMeasurement measure(const cv::Mat& gray, const PredictedMeasurements& predicted, const std::vector<long>& ids,
-                           const FilterState& state, VideoFrameStats* stats);
+                           const FilterState& state, VideoFrameStats* stats, std::vector<SearchTrace>* traces);
   std::vector<FeatureCandidate> candidates(const cv::Mat& gray, const TrackerFrameReport& report,
                                            VideoFrameStats* stats);
   // The submap changed: patches move to the new base (a hand-off) or go (a lost track).

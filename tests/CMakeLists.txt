@@ -89,7 +89,8 @@ srslam_test(test_bad_input)
 add_dependencies(test_bad_input srslam)
 srslam_test(test_frame_faults)
 add_dependencies(test_frame_faults srslam)
-foreach(t test_bad_input test_frame_faults)  # tests/render_cache.hpp
+add_dependencies(test_viz_output srslam)  # runs srslam run --viz
+foreach(t test_bad_input test_frame_faults test_viz_output)  # tests/render_cache.hpp
   target_compile_definitions(${t} PRIVATE SRSLAM_TEST_CACHE="${CMAKE_CURRENT_BINARY_DIR}/render_cache")
 endforeach()
 srslam_test(test_appearance_loops)

@@ -12,6 +12,8 @@
 #include "apps/pipeline/frame_annotation.hpp"
 #include "apps/pipeline/viz_sinks.hpp"
 #include "common/error.hpp"
+#include "tests/process_support.hpp"
+#include "tests/render_cache.hpp"
 
 namespace srslam {
 namespace {
@@ -34,7 +36,7 @@ int coloured_near(const cv::Mat& bgr, double x, double y, int radius) {
 FrameOverlay one_search(const Eigen::Matrix2d& S, bool found) {
   FrameOverlay o;
   o.ellipse_sigmas = 3.0;
-  FeatureSearchOverlay s;
+  SearchTrace s;
   s.predicted_px = Eigen::Vector2d(160, 120);
   s.innovation_covariance_px2 = S;
   s.found = found;
@@ -140,6 +142,33 @@ TEST_F(AnnotatedVideo, BadPathIsAnInputErrorNamingIt) {
       EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
     }
   }
+}
+
+// End to end: `srslam run --viz` on a small rendered loop writes one annotated frame per input
+// frame, at the input's size, and refuses --viz on an observation dataset.
+TEST_F(AnnotatedVideo, RunWritesOneAnnotatedFramePerFrame) {
+  const std::string data = cached_render("viz_loop40", {"--scenario", "loop", "--render", "--frames", "40", "--seed",
+                                                        "1", "--image-width", "320", "--image-height", "240",
+                                                        "--procedural-textures"});
+  ASSERT_FALSE(data.empty()) << "srslam simulate --render failed";
+  const std::string viz = (dir_ / "annotated.mp4").string();
+  const pid_t pid = spawn_process(SRSLAM_BINARY, {"run", "--input", data, "--out", (dir_ / "out").string(), "--viz", viz},
+                                  (dir_ / "stdout").string(), (dir_ / "stderr").string());
+  ASSERT_GE(pid, 0);
+  const int status = wait_for_process(pid);
+  ASSERT_TRUE(status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  cv::VideoCapture back(viz, cv::CAP_FFMPEG);
+  ASSERT_TRUE(back.isOpened());
+  long frames = 0, coloured_frames = 0;
+  cv::Mat frame;
+  while (back.read(frame)) {
+    EXPECT_EQ(frame.size(), cv::Size(320, 240));
+    ++frames;
+    coloured_frames += coloured_near(frame, 160, 120, 200) > 0;
+  }
+  EXPECT_EQ(frames, 40);
+  EXPECT_EQ(coloured_frames, 40);  // the text line at least, on every frame
+  EXPECT_FALSE(fs::exists(dir_ / "annotated.partial.mp4"));
 }
 
 TEST(LiveWindow, NoDisplayMeansNoWindow) {

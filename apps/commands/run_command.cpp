@@ -23,6 +23,9 @@ void add_run_command(CLI::App& app) {
                 "Scale a calibration made for another image size (same aspect ratio) to the frames");
   sub->add_option("--inject-frame-fault", o->frame_faults,
                   "Test hook, video inputs: damage frames, KIND:FIRST:COUNT with KIND blank|drop|blur|occlude (repeatable)");
+  sub->add_option("--viz", o->viz_path,
+                  "Video inputs: write the frames annotated with search ellipses, matches and the submap id to FILE.mp4");
+  sub->add_flag("--live", o->live, "Video inputs: show the annotated frames in a window (needs a display)");
   sub->add_option("--out", o->out_dir, "Output folder");
   sub->add_option("--gt", o->gt_path, "Ground truth (TUM) to evaluate against; default: the dataset's own");
   sub->add_option("--config", o->config_path, "YAML file of tunables (see --print-config)");

@@ -10,7 +10,6 @@ namespace {
 
 const cv::Scalar kMatched(60, 220, 60);   // BGR
 const cv::Scalar kMissed(40, 40, 230);
-const cv::Scalar kNew(230, 170, 40);
 const cv::Scalar kText(255, 255, 255);
 
 cv::Point to_point(const Eigen::Vector2d& p) {
@@ -22,7 +21,7 @@ bool finite_pixel(const Eigen::Vector2d& p) {
   return p.allFinite() && std::abs(p.x()) < 1e6 && std::abs(p.y()) < 1e6;
 }
 
-void draw_ellipse(cv::Mat& image, const FeatureSearchOverlay& s, double sigmas, const cv::Scalar& colour) {
+void draw_ellipse(cv::Mat& image, const SearchTrace& s, double sigmas, const cv::Scalar& colour) {
   const Eigen::Matrix2d S = 0.5 * (s.innovation_covariance_px2 + s.innovation_covariance_px2.transpose());
   if (!S.allFinite() || !finite_pixel(s.predicted_px)) return;
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(S);
@@ -45,7 +44,7 @@ cv::Mat draw_frame_overlay(const cv::Mat& gray, const FrameOverlay& o) {
   cv::Mat out;
   cv::cvtColor(gray, out, cv::COLOR_GRAY2BGR);
   long matched = 0;
-  for (const FeatureSearchOverlay& s : o.searches) {
+  for (const SearchTrace& s : o.searches) {
     const cv::Scalar colour = s.found ? kMatched : kMissed;
     draw_ellipse(out, s, o.ellipse_sigmas, colour);
     if (s.found && finite_pixel(s.matched_px)) {
@@ -53,8 +52,6 @@ cv::Mat draw_frame_overlay(const cv::Mat& gray, const FrameOverlay& o) {
       ++matched;
     }
   }
-  for (const Eigen::Vector2d& p : o.new_features_px)
-    if (finite_pixel(p)) cv::circle(out, to_point(p), 3, kNew, 1, cv::LINE_AA);
   const std::string text = "frame " + std::to_string(o.frame) + "  submap " + std::to_string(o.submap_id) + "  matched " +
                            std::to_string(matched) + "/" + std::to_string(o.searches.size()) +
                            (o.tracked ? "" : "  NOT TRACKED");

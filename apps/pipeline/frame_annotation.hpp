@@ -7,22 +7,16 @@
 #include <opencv2/core.hpp>
 #include <vector>
 
-namespace srslam {
+#include "local/active_search.hpp"
 
-struct FeatureSearchOverlay {
-  Eigen::Vector2d predicted_px = Eigen::Vector2d::Zero();
-  Eigen::Matrix2d innovation_covariance_px2 = Eigen::Matrix2d::Identity();
-  bool found = false;
-  Eigen::Vector2d matched_px = Eigen::Vector2d::Zero();  // valid when found
-};
+namespace srslam {
 
 struct FrameOverlay {
   long frame = 0;
   long submap_id = 0;
   bool tracked = false;
   double ellipse_sigmas = 3.0;  // the search's n_sigma, so the drawn ellipse is the scanned one
-  std::vector<FeatureSearchOverlay> searches;
-  std::vector<Eigen::Vector2d> new_features_px;  // features started this frame
+  std::vector<SearchTrace> searches;
 };
 
 // A colour copy of `gray` (CV_8UC1) with the overlay drawn. Ellipses whose covariance is not

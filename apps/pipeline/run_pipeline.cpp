@@ -165,6 +165,8 @@ int run_slam_outputs(const RunOptions& o, bool* summary_written) {
   for (const std::string& text : o.frame_faults) frame_faults.push_back(parse_frame_fault(text));
   if (!video && !frame_faults.empty())
     throw InputError(o.input_dir + ": --inject-frame-fault needs a video or image input, this is an observation dataset");
+  if (!video && (!o.viz_path.empty() || o.live))
+    throw InputError(o.input_dir + ": --viz and --live draw on images; this is an observation dataset");
   VideoInput vin;
   if (video) {
     vin = open_video_input(o.input_dir, o.calib_path, o.fps, o.rescale_calib);
@@ -251,7 +253,7 @@ int run_slam_outputs(const RunOptions& o, bool* summary_written) {
   double last_timestamp_s = 0;
   if (video) {
     const VideoLoopResult v = run_video_frames(vin, camera, builder, cfg.video, cfg.local.tracker.map, o.max_frames,
-                                               store, progress, &frame_ms);
+                                               store, progress, &frame_ms, {o.viz_path, o.live});
     frames = v.frames;
     tracked = v.frames_tracked;
     last_timestamp_s = v.last_timestamp_s;

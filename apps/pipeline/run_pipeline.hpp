@@ -21,6 +21,8 @@ struct RunOptions {
   long max_frames = 0;            // 0: all
   bool progress = true;           // drawn only when stderr is a terminal
   bool resume = false;            // continue the interrupted run in out_dir (run_command reads its run.json)
+  std::string viz_path;           // video inputs: the annotated video (.mp4); not part of a resume
+  bool live = false;              // video inputs: a live window when a display exists
 };
 
 // Writes every output (README, "Outputs of srslam run"); returns 0. Throws InputError for bad

@@ -4,7 +4,9 @@
 #include <chrono>
 #include <filesystem>
 
+#include "apps/pipeline/frame_annotation.hpp"
 #include "apps/pipeline/frame_prefetcher.hpp"
+#include "apps/pipeline/viz_sinks.hpp"
 #include "common/calibration_io.hpp"
 #include "common/error.hpp"
 #include "datasets/layout_sources.hpp"
@@ -64,10 +66,23 @@ nlohmann::json video_loop_json(const VideoLoopResult& v) {
 VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& camera, SubmapBuilder& builder,
                                  const VideoFrontEndOptions& options, const MapManagementOptions& map_options,
                                  long max_frames, const std::function<void(std::vector<Submap>)>& store,
-                                 ProgressBar& progress, std::vector<double>* frame_ms) {
+                                 ProgressBar& progress, std::vector<double>* frame_ms, const VideoViewOptions& view) {
   using Clock = std::chrono::steady_clock;
   VideoLoopResult out;
-  VideoFrontEnd front(camera, options, map_options);
+  VideoFrontEndOptions front_options = options;
+  front_options.record_searches = !view.annotated_video_path.empty() || view.live_window;
+  VideoFrontEnd front(camera, front_options, map_options);
+  std::unique_ptr<AnnotatedVideoFile> annotated;
+  if (!view.annotated_video_path.empty())
+    annotated = std::make_unique<AnnotatedVideoFile>(view.annotated_video_path, in.source->info().image_size,
+                                                     in.calibration.fps);
+  std::unique_ptr<LiveWindow> window;
+  if (view.live_window) {
+    if (display_available())
+      window = std::make_unique<LiveWindow>("srslam");
+    else
+      std::fprintf(stderr, "srslam: warning: --live: no display (DISPLAY and WAYLAND_DISPLAY unset); running without a window\n");
+  }
   FramePrefetcher frames(*in.source, max_frames);
   std::vector<bool> tracked;
   const auto keep = [&](std::vector<Submap> closed) {
@@ -97,6 +112,17 @@ VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& came
     t.warp_refused += r.stats.warp_refused;
     t.warp_unavailable += r.stats.warp_unavailable;
     t.detected += r.stats.detected;
+    if (annotated || (window && window->open())) {
+      FrameOverlay overlay;
+      overlay.frame = f.index;
+      overlay.submap_id = builder.current_submap_id();
+      overlay.tracked = r.report.tracker.tracked;
+      overlay.ellipse_sigmas = options.search.n_sigma;
+      overlay.searches = std::move(r.searches);
+      const cv::Mat drawn = draw_frame_overlay(f.gray, overlay);
+      if (annotated) annotated->write(drawn);
+      if (window) window->show(drawn);
+    }
     keep(std::move(r.closed));
     ++out.frames;
     out.last_timestamp_s = f.timestamp_s;
@@ -107,6 +133,7 @@ VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& came
   std::vector<Submap> last = builder.take_closed();
   front.describe_closed(&last);
   keep(std::move(last));
+  if (annotated) annotated->finish();
   out.truncated = in.source->truncated();
   for (bool b : tracked) out.frames_tracked += b;
   return out;

@@ -32,6 +32,12 @@ struct VideoInput {
 VideoInput open_video_input(const std::string& path, const std::string& calib_path, double fps,
                             bool rescale_calib = false);
 
+// Where the annotated frames go (apps/pipeline/viz_sinks.hpp): `--viz FILE.mp4`, `--live`.
+struct VideoViewOptions {
+  std::string annotated_video_path;  // empty: none
+  bool live_window = false;          // shown only when a display exists (warned otherwise)
+};
+
 struct VideoLoopResult {
   long frames = 0;
   // Frames the filter updated with at least min_matched_for_tracked features, in a submap that
@@ -50,6 +56,7 @@ nlohmann::json video_loop_json(const VideoLoopResult& result);
 VideoLoopResult run_video_frames(VideoInput& input, const PinholeRadTanCamera& camera, SubmapBuilder& builder,
                                  const VideoFrontEndOptions& options, const MapManagementOptions& map_options,
                                  long max_frames, const std::function<void(std::vector<Submap>)>& store,
-                                 ProgressBar& progress, std::vector<double>* frame_ms);
+                                 ProgressBar& progress, std::vector<double>* frame_ms,
+                                 const VideoViewOptions& view = {});
 
 }  // namespace srslam
