@@ -1,8 +1,9 @@
 // The rendered loop end to end: `srslam run` on a rendered video of the textured room (the
 // video front end: detection, warped-patch active search, 1-point RANSAC, submaps), evaluated
 // against the render's exact ground truth. Procedural textures, so the test does not depend on
-// ../shared. Asserted: ≥ 97 % of frames tracked and ATE ≤ 1 % of the path (open loop: appearance
-// loop closure is not written yet, so no loop is closed here).
+// ../shared. Asserted: ≥ 97 % of frames tracked, the return to the start closed as an
+// appearance loop, and ATE ≤ 1 % of the path with it. Not asserted, because it does not hold
+// (README, "Appearance loops on video"): that the closed loop beats the open loop's ATE.
 #include <gtest/gtest.h>
 
 #include <fstream>
@@ -37,10 +38,12 @@ TEST_F(RenderedLoop, TracksTheRenderedRoomWithinOnePercentOfThePath) {
   EXPECT_EQ(s["frames"].get<long>(), 600);
   const double tracked = static_cast<double>(s["frames_tracked"].get<long>()) / 600.0;
   const double ate_percent = s["ate"]["ate_percent_of_path"].get<double>();
-  std::printf("rendered loop: %.1f %% of frames tracked, %ld submaps, ATE %.3f m (%.2f %% of %.1f m)\n",
-              100 * tracked, s["submaps"].get<long>(), s["ate"]["ate_rmse"].get<double>(), ate_percent,
-              rep.path_length_m);
+  std::printf("rendered loop: %.1f %% of frames tracked, %ld submaps, %ld loops, ATE %.3f m (%.2f %% of %.1f m; "
+              "open loop %.3f m)\n",
+              100 * tracked, s["submaps"].get<long>(), s["loops_closed"].get<long>(), s["ate"]["ate_rmse"].get<double>(),
+              ate_percent, rep.path_length_m, s["ate_open_loop"]["ate_rmse"].get<double>());
   EXPECT_GE(tracked, 0.97);
+  EXPECT_GE(s["loops_closed"].get<long>(), 1);
   EXPECT_LE(ate_percent, 1.0);
 }
 
