@@ -405,9 +405,11 @@ TEST(SubmapJoiningMarginalisation, SubmapWithoutNextBaseUsesTheMarginal) {
   ASSERT_EQ(a.status, JoiningStatus::kConverged) << a.message;
   EXPECT_EQ(a.submaps_marginalised, 1);
   // The same cost function twice, minimised: the minimiser can only tell points apart by their
-  // cost, which rounding resolves to ~ε·cost, so the answers agree to ~√ε, not to ε.
+  // cost, which rounding resolves to ~ε·cost, so the answers agree to ~√ε (1.5e-8), not to ε.
+  // The bound is a few √ε: the ASan build (no FMA) measured 3.6e-8 where the native one stays
+  // under 1e-8; columns that were not dropped would move the answer by the noise, ~1e-2.
   const double dropped = compare(a, b);
-  EXPECT_LT(dropped, 1e-8);
+  EXPECT_LT(dropped, 1e-7);
   // Directly: the last submap's contribution at the solution is |R_ff·e_f|², the features alone.
   Eigen::VectorXd e_f(12);
   for (int q = 0; q < 4; ++q) {
