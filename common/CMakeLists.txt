@@ -15,6 +15,7 @@ add_library(srslam_common
   chi_squared.cpp
   map_ply.cpp
   numeric_runtime.cpp
+  appearance_index.cpp
 )
 target_link_libraries(srslam_common PUBLIC srslam_options Eigen3::Eigen ${OpenCV_LIBS} nlohmann_json::nlohmann_json)
 target_include_directories(srslam_common SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

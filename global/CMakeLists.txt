@@ -4,7 +4,6 @@ add_library(srslam_global
   sim3_pose_graph.cpp
   sim3_ransac.cpp
   edge_information.cpp
-  appearance_index.cpp
   global_mapper.cpp
   trajectory_assembly.cpp
   submap_joining.cpp

@@ -21,7 +21,7 @@
 //    the correspondences. This is what synthetic data (ids = world ids) and the hand-off give.
 //  - appearance: when the submaps carry descriptors (Submap::appearance, video), the older
 //    submaps whose descriptors match at least min_appearance_matches of the new one's, most
-//    first, through the LSH index of global/appearance_index.hpp; the descriptor matches are
+//    first, through the LSH index of common/appearance_index.hpp; the descriptor matches are
 //    the correspondences. An older submap already a shared-id candidate is not tried twice.
 // Not considered by either: the skip_recent_submaps submaps reached by walking back the new submap's
 // odometry links (they share features by construction, through the hand-off). Walking the
@@ -42,7 +42,7 @@
 
 #include "common/sim3.hpp"
 #include "common/submap.hpp"
-#include "global/appearance_index.hpp"
+#include "common/appearance_index.hpp"
 #include "global/edge_information.hpp"
 #include "global/sim3_pose_graph.hpp"
 #include "global/sim3_ransac.hpp"

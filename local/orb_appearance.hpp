@@ -16,10 +16,13 @@
 #include <opencv2/features2d.hpp>
 #include <vector>
 
+#include "common/appearance_index.hpp"
+
 namespace srslam {
 
-constexpr int kOrbDescriptorBytes = 32;
-using OrbDescriptor = std::array<std::uint8_t, kOrbDescriptorBytes>;
+// The same 256 bits the appearance index stores.
+constexpr int kOrbDescriptorBytes = kAppearanceDescriptorBytes;
+using OrbDescriptor = BinaryDescriptor;
 
 struct OrbAppearanceOptions {
   int patch_size_px = 31;  // the side of the square the BRIEF tests are drawn in (ORB's default)

@@ -12,7 +12,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "global/appearance_index.hpp"
+#include "common/appearance_index.hpp"
 #include "global/global_mapper.hpp"
 #include "global/sim3_ransac.hpp"
 #include "datasets/synthetic_world.hpp"

@@ -6,10 +6,12 @@
 // index grows by one submap at a time for the whole run, and cv::flann::Index is built once
 // over a fixed matrix (adding means rebuilding, O(total descriptors) at every submap close,
 // O(n²) over a run); its hash bits are drawn from the C library's rand(), so the ranking
-// could differ between runs; and the global layer depends on Ceres and common/ only. Bit-
-// sampling LSH for Hamming space is short to write: `tables` hash tables, each keyed by
-// `key_bits` bits of the descriptor picked once from a fixed seed. A descriptor is compared
-// (full Hamming distance) only with the entries that share its key in some table, so a query
+// could differ between runs. It lives in common/ because both layers query it: the global layer
+// for loop candidates between whole submaps, the video front end for recall (one corner at a
+// time against the old submaps' features, local/video_front_end.hpp). Bit-sampling LSH for
+// Hamming space is short to write: `tables` hash tables, each keyed by `key_bits` bits of the
+// descriptor picked once from a fixed seed. A descriptor is compared (full Hamming distance)
+// only with the entries that share its key in some table, so a query
 // costs tables × (entries / 2^key_bits) comparisons: with 10 bits, 16 tables and a thousand
 // submaps of 50 features, about 800 per descriptor (the 1000-decoy test: under a millisecond
 // for a whole submap). A true match at Hamming distance d shares a key with probability

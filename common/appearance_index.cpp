@@ -1,4 +1,4 @@
-#include "global/appearance_index.hpp"
+#include "common/appearance_index.hpp"
 
 #include <algorithm>
 #include <cstring>
