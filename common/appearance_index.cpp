@@ -4,6 +4,7 @@
 #include <cstring>
 #include <map>
 #include <random>
+#include <utility>
 
 namespace srslam {
 
@@ -53,46 +54,54 @@ void AppearanceIndex::add(int submap, const std::vector<BinaryDescriptor>& descr
   }
 }
 
+std::vector<AppearanceNeighbour> AppearanceIndex::neighbours(const BinaryDescriptor& descriptor,
+                                                             int max_distance) const {
+  std::vector<int> near;
+  for (int t = 0; t < options_.tables; ++t) {
+    const std::vector<int>& bucket = buckets_[static_cast<size_t>(t)][key(t, descriptor)];
+    near.insert(near.end(), bucket.begin(), bucket.end());
+  }
+  std::sort(near.begin(), near.end());
+  near.erase(std::unique(near.begin(), near.end()), near.end());
+  std::vector<std::pair<int, int>> by_distance;  // (distance, entry): sorted, ties in insertion order
+  for (const int e : near) {
+    const int d = hamming_distance(descriptor, entries_[static_cast<size_t>(e)].descriptor);
+    if (d <= max_distance) by_distance.emplace_back(d, e);
+  }
+  std::sort(by_distance.begin(), by_distance.end());
+  std::vector<AppearanceNeighbour> out;
+  out.reserve(by_distance.size());
+  for (const auto& [d, e] : by_distance) {
+    const Entry& entry = entries_[static_cast<size_t>(e)];
+    out.push_back(AppearanceNeighbour{entry.submap, entry.index, d});
+  }
+  return out;
+}
+
 std::vector<AppearanceCandidate> AppearanceIndex::query(const std::vector<BinaryDescriptor>& query,
                                                         const std::vector<char>& skipped, int min_matches,
                                                         int max_candidates) const {
   const auto is_skipped = [&](int submap) {
     return submap >= 0 && submap < static_cast<int>(skipped.size()) && skipped[static_cast<size_t>(submap)] != 0;
   };
-  struct Hit {
-    int submap, entry, distance;
-  };
   std::map<int, std::vector<AppearanceMatch>> by_submap;  // ordered: deterministic output
-  std::vector<int> near;
-  std::vector<Hit> hits;
+  std::vector<AppearanceNeighbour> hits;
   for (size_t q = 0; q < query.size(); ++q) {
-    near.clear();
-    for (int t = 0; t < options_.tables; ++t) {
-      const std::vector<int>& bucket = buckets_[static_cast<size_t>(t)][key(t, query[q])];
-      near.insert(near.end(), bucket.begin(), bucket.end());
-    }
-    std::sort(near.begin(), near.end());
-    near.erase(std::unique(near.begin(), near.end()), near.end());
-    hits.clear();
-    for (const int e : near) {
-      const Entry& entry = entries_[static_cast<size_t>(e)];
-      if (is_skipped(entry.submap)) continue;
-      hits.push_back(Hit{entry.submap, e, hamming_distance(query[q], entry.descriptor)});
-    }
-    std::sort(hits.begin(), hits.end(), [](const Hit& a, const Hit& b) {
-      if (a.submap != b.submap) return a.submap < b.submap;
-      return a.distance != b.distance ? a.distance < b.distance : a.entry < b.entry;
-    });
+    hits = neighbours(query[q], 8 * kAppearanceDescriptorBytes);  // all: a far second best still counts
+    hits.erase(std::remove_if(hits.begin(), hits.end(), [&](const AppearanceNeighbour& h) { return is_skipped(h.submap); }),
+               hits.end());
+    // Grouped by submap, nearest first within each (stable: the distance order is kept).
+    std::stable_sort(hits.begin(), hits.end(),
+                     [](const AppearanceNeighbour& a, const AppearanceNeighbour& b) { return a.submap < b.submap; });
     for (size_t i = 0; i < hits.size();) {
       size_t j = i + 1;
       while (j < hits.size() && hits[j].submap == hits[i].submap) ++j;
-      const Hit& best = hits[i];
+      const AppearanceNeighbour& best = hits[i];
       // A second best that the hashing did not bring up counts as far: the test then rests on
       // the absolute distance alone.
       const bool distinct = j == i + 1 || best.distance < options_.ratio * hits[i + 1].distance;
       if (best.distance <= options_.max_hamming_distance && distinct)
-        by_submap[best.submap].push_back(
-            AppearanceMatch{static_cast<int>(q), entries_[static_cast<size_t>(best.entry)].index, best.distance});
+        by_submap[best.submap].push_back(AppearanceMatch{static_cast<int>(q), best.entry, best.distance});
       i = j;
     }
   }

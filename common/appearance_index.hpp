@@ -52,6 +52,12 @@ struct AppearanceMatch {
   int distance = 0;
 };
 
+struct AppearanceNeighbour {
+  int submap = 0;  // the caller's index, as given to add()
+  int entry = 0;   // within that submap, as it was added
+  int distance = 0;
+};
+
 struct AppearanceCandidate {
   int submap = 0;  // the caller's index, as given to add()
   std::vector<AppearanceMatch> matches;  // ascending query index
@@ -71,6 +77,12 @@ class AppearanceIndex {
   // once per submap (its closest query descriptor keeps it).
   std::vector<AppearanceCandidate> query(const std::vector<BinaryDescriptor>& query, const std::vector<char>& skipped,
                                          int min_matches, int max_candidates) const;
+
+  // The stored entries that share a hash key with `descriptor` in at least one table and are
+  // within max_distance bits of it, nearest first (ties: the order they were added). An entry
+  // the hashing does not bring up is missed, with the probability given above; this is the
+  // primitive under query(), and what the video front end's recall asks one corner at a time.
+  std::vector<AppearanceNeighbour> neighbours(const BinaryDescriptor& descriptor, int max_distance) const;
 
   long size() const { return static_cast<long>(entries_.size()); }
 

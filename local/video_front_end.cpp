@@ -1,7 +1,6 @@
 #include "local/video_front_end.hpp"
 
 #include <algorithm>
-#include <bitset>
 #include <cstring>
 #include <limits>
 #include <set>
@@ -14,7 +13,11 @@ namespace srslam {
 
 VideoFrontEnd::VideoFrontEnd(const PinholeRadTanCamera& camera, const VideoFrontEndOptions& options,
                              const MapManagementOptions& map_options)
-    : camera_(camera), options_(options), map_(map_options), describer_(options.appearance) {
+    : camera_(camera),
+      options_(options),
+      map_(map_options),
+      describer_(options.appearance),
+      recall_index_(options.recall_index) {
   // "Empty" must mean the same cells to the detector and to the manager that picks from it.
   options_.detection.grid_cols = map_.grid_cols;
   options_.detection.grid_rows = map_.grid_rows;
@@ -36,14 +39,19 @@ VideoFrameResult VideoFrontEnd::process(SubmapBuilder& builder, long frame, doub
   describe_closed(&out.closed);
   for (const Submap& c : out.closed) {
     const SubmapAppearance& a = c.appearance;
-    for (size_t k = 0; k < a.feature_ids.size(); ++k) {
-      RecallEntry e;
-      e.submap = closed_count_;
-      e.id = a.feature_ids[k];
-      std::memcpy(e.descriptor.data(), a.descriptors.data() + k * kOrbDescriptorBytes, kOrbDescriptorBytes);
-      recall_.push_back(e);
-    }
-    ++closed_count_;
+    ClosedAppearance w;
+    w.order = closed_count_++;
+    w.ids = a.feature_ids;
+    w.descriptors.resize(a.feature_ids.size());
+    for (size_t k = 0; k < a.feature_ids.size(); ++k)
+      std::memcpy(w.descriptors[k].data(), a.descriptors.data() + k * kOrbDescriptorBytes, kOrbDescriptorBytes);
+    recall_waiting_.push_back(std::move(w));
+  }
+  const long newest_recalled = closed_count_ - 1 - std::max(0, options_.recall_skip_recent_submaps);
+  while (!recall_waiting_.empty() && recall_waiting_.front().order <= newest_recalled) {
+    recall_index_.add(static_cast<int>(recall_ids_.size()), recall_waiting_.front().descriptors);
+    recall_ids_.push_back(std::move(recall_waiting_.front().ids));
+    recall_waiting_.pop_front();
   }
   follow_closed(out.closed);
   // The features the manager started get their patch, seen from the camera they start from.
@@ -169,9 +177,7 @@ std::vector<FeatureCandidate> VideoFrontEnd::candidates(const cv::Mat& gray, con
   // The manager adds only when too few are matched, or a recalled corner while fewer than its
   // maximum are; detecting otherwise would be wasted time.
   const int matched = static_cast<int>(report.matches.matched.size());
-  const long newest_recalled = closed_count_ - 1 - std::max(0, options_.recall_skip_recent_submaps);
-  const bool recall = options_.describe_features && options_.recall_old_features && !recall_.empty() &&
-                      recall_.front().submap <= newest_recalled;
+  const bool recall = options_.describe_features && options_.recall_old_features && recall_index_.size() > 0;
   const bool only_recalled = matched >= map_.min_visible_features;
   if (only_recalled && !(recall && matched < map_.max_visible_with_recalled)) return out;
   // A fresh start (the first frame, or the one after a lost track) has no features yet, even if
@@ -210,24 +216,15 @@ std::vector<FeatureCandidate> VideoFrontEnd::candidates(const cv::Mat& gray, con
       // the state are tracked, not recalled.
       int best = std::numeric_limits<int>::max(), second = best;
       long best_id = -1;
-      for (const RecallEntry& e : recall_) {
-        if (e.submap > newest_recalled) break;  // closing order: the rest are newer
-        if (patches_.count(e.id)) continue;
-        int dist = 0;
-        for (int b = 0; b < kOrbDescriptorBytes; b += 8) {
-          std::uint64_t x, y;
-          std::memcpy(&x, d[k].descriptor.data() + b, 8);
-          std::memcpy(&y, e.descriptor.data() + b, 8);
-          dist += static_cast<int>(std::bitset<64>(x ^ y).count());
-        }
-        if (e.id == best_id) {
-          best = std::min(best, dist);
-        } else if (dist < best) {
-          second = best;
-          best = dist;
-          best_id = e.id;
-        } else if (dist < second) {
-          second = dist;
+      for (const AppearanceNeighbour& n : recall_index_.neighbours(d[k].descriptor, 8 * kOrbDescriptorBytes)) {
+        const long id = recall_ids_[static_cast<size_t>(n.submap)][static_cast<size_t>(n.entry)];
+        if (patches_.count(id) || id == best_id) continue;
+        if (best_id < 0) {
+          best = n.distance;
+          best_id = id;
+        } else {
+          second = n.distance;  // nearest first: the first other id is the second best
+          break;
         }
       }
       if (best_id >= 0 && best <= options_.recall_max_hamming_bits &&

@@ -17,10 +17,12 @@
 // the manager first: the revisit re-selects the old points, under new ids (the global layer's
 // appearance candidates then see them as descriptor matches between the two submaps).
 #include <Eigen/Core>
+#include <deque>
 #include <map>
 #include <opencv2/core.hpp>
 #include <vector>
 
+#include "common/appearance_index.hpp"
 #include "local/active_search.hpp"
 #include "local/feature_detection.hpp"
 #include "local/orb_appearance.hpp"
@@ -43,6 +45,14 @@ struct VideoFrontEndOptions {
   int recall_max_corners_per_cell = 8;  // detected per empty cell when recalling
   int recall_max_hamming_bits = 50;     // of 256: the global layer's acceptance limit
   double recall_ratio = 0.8;            // best < ratio · best of another feature id
+  // Recall's index hashing (its distance and ratio fields are unused). Finer than the global
+  // layer's 10 bits × 16 tables, because recall stands in for an exhaustive search, ratio test
+  // included, so the second best must be found too: an entry 60 bits away (the second best of a
+  // match at the 50-bit limit, at ratio 0.8) shares an 8-bit key with probability 0.12 per
+  // table, and 40 tables miss it with probability 0.007 (0.32 at 10 × 16). A lookup compares
+  // about 40/256 of the stored descriptors. On the procedural rendered loop all 391 recall
+  // decisions were the exhaustive scan's; with 24 tables 9 differed.
+  AppearanceIndexOptions recall_index{8, 40};
   // The closed submaps just before the current one are not recalled from: the predecessor
   // covers the same view, and the global layer does not match against it either.
   int recall_skip_recent_submaps = 1;
@@ -76,6 +86,8 @@ class VideoFrontEnd {
   VideoFrameResult process(SubmapBuilder& builder, long frame, double timestamp_s, const cv::Mat& gray);
 
   size_t stored_patches() const { return patches_.size(); }
+  // Whether VideoFrameResult::searches is filled (the sink that drew them may go away mid-run).
+  void set_record_searches(bool on) { options_.record_searches = on; }
 
   // Fills Submap::appearance of submaps closed by the builder outside process() (its finish()):
   // the descriptors of their features, those with a position in the record. process() does
@@ -98,16 +110,20 @@ class VideoFrontEnd {
   OrbDescriber describer_;
   std::map<long, OrbDescriptor> descriptors_;  // by feature id, the features in the state
   std::map<long, OrbDescriptor> pending_descriptors_;  // this frame's described candidates
-  // What recall matches against: the described features of every closed submap, in closing
-  // order (a vector, so ties and order never depend on hashing). Searched exhaustively: a
-  // detection frame has a few dozen corners and a submap some 30 descriptors, so a run of a
-  // hundred submaps costs ~10^5 popcounts per detection frame.
-  struct RecallEntry {
-    long submap = 0;  // closing order, 0, 1, …
-    long id = 0;
-    OrbDescriptor descriptor{};
+  // What recall matches against: the described features of the closed submaps old enough to
+  // recall from, in an LSH index of the kind the global layer uses (finer hashing, above), so a
+  // corner is compared with the entries that share one of its keys (tables × entries /
+  // 2^key_bits), not with every stored descriptor. A submap is added when it leaves the recent window
+  // (recall_skip_recent_submaps), so no query has to skip anything; recall_ids_[k] are the
+  // feature ids of the k-th submap added, in the order of its descriptors.
+  AppearanceIndex recall_index_;
+  std::vector<std::vector<long>> recall_ids_;
+  struct ClosedAppearance {
+    long order = 0;  // closing order, 0, 1, …
+    std::vector<long> ids;
+    std::vector<BinaryDescriptor> descriptors;
   };
-  std::vector<RecallEntry> recall_;
+  std::deque<ClosedAppearance> recall_waiting_;  // closed, but still among the recent ones
   long closed_count_ = 0;
   std::vector<Eigen::Vector2d> predicted_in_image_;  // this frame's, for detection
   long next_id_ = 0;

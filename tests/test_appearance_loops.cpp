@@ -1,5 +1,5 @@
 // Appearance loop detection between submaps (issue 6, item 4), on synthetic records: ORB at
-// given pixels (local/orb_appearance.hpp), the LSH appearance index (global/
+// given pixels (local/orb_appearance.hpp), the LSH appearance index (common/
 // appearance_index.hpp), and the mapper's appearance candidates through Sim(3) RANSAC and the
 // χ² gate (global/global_mapper.hpp). Descriptors are random bytes with noisy copies (a true
 // revisit) and fresh random ones (another place); all seeded, a few seconds in all.
@@ -82,12 +82,53 @@ TEST(AppearanceIndex, FindsTheRevisitedSubmapAmongAThousandDecoys) {
     EXPECT_LT(m.query, 30);
     EXPECT_EQ(m.entry, m.query);  // the copy of entry k is query k
   }
-  EXPECT_LT(ms, 50.0);  // a few thousand comparisons, not 50 000 × 50
+  // Its speed against the number of submaps: bench_global's BM_AppearanceNeighbours.
 
   // Skipped: the true submap is left out, and nothing else qualifies.
   std::vector<char> skipped(kSubmaps, 0);
   skipped[kTrue] = 1;
   EXPECT_TRUE(index.query(query, skipped, 5, 3).empty());
+}
+
+// neighbours() against the oracle, an exhaustive scan: everything it returns is a stored entry
+// at exactly the distance it says, within the limit, nearest first (ties in insertion order);
+// and of the planted near copies it misses no more than the hashing's odds allow. A copy at
+// d ≤ 24 bits shares a 10-bit key with probability ≥ (1 − 24/256)^10 = 0.37 per table, so all
+// 16 tables miss it with probability ≤ 6e-4: of 400 copies, more than 3 missed would be a bug.
+TEST(AppearanceIndex, NeighboursAreExactlyTheScannedEntriesTheHashingReaches) {
+  std::mt19937_64 rng(21);
+  AppearanceIndex index;
+  std::vector<std::vector<BinaryDescriptor>> stored;
+  for (int s = 0; s < 200; ++s) {
+    stored.push_back(random_descriptors(30, rng));
+    index.add(s, stored.back());
+  }
+  const int kLimit = 50;
+  int planted = 0, found_planted = 0;
+  for (int q = 0; q < 400; ++q) {
+    const int s = static_cast<int>(rng() % 200), e = static_cast<int>(rng() % 30);
+    const BinaryDescriptor query = noisy_copy(stored[static_cast<size_t>(s)][static_cast<size_t>(e)],
+                                              static_cast<int>(rng() % 25), rng);
+    const std::vector<AppearanceNeighbour> n = index.neighbours(query, kLimit);
+    int scanned_within = 0;  // the oracle: every entry within the limit
+    for (const auto& sub : stored)
+      for (const BinaryDescriptor& d : sub) scanned_within += hamming_distance(query, d) <= kLimit;
+    EXPECT_LE(static_cast<int>(n.size()), scanned_within);
+    for (size_t k = 0; k < n.size(); ++k) {
+      const BinaryDescriptor& d = stored[static_cast<size_t>(n[k].submap)][static_cast<size_t>(n[k].entry)];
+      EXPECT_EQ(n[k].distance, hamming_distance(query, d));
+      EXPECT_LE(n[k].distance, kLimit);
+      if (k > 0)
+        EXPECT_TRUE(n[k - 1].distance < n[k].distance ||
+                    (n[k - 1].distance == n[k].distance &&
+                     std::make_pair(n[k - 1].submap, n[k - 1].entry) < std::make_pair(n[k].submap, n[k].entry)));
+    }
+    ++planted;
+    for (const AppearanceNeighbour& x : n) found_planted += x.submap == s && x.entry == e;
+  }
+  EXPECT_GE(found_planted, planted - 3);
+  // Random descriptors are ~128 bits apart: at a limit of 50 the oracle finds nothing else.
+  EXPECT_TRUE(index.neighbours(random_descriptor(rng), kLimit).empty());
 }
 
 TEST(AppearanceIndex, RanksByMatchCountAndIsDeterministic) {

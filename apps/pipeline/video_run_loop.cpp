@@ -69,9 +69,6 @@ VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& came
                                  ProgressBar& progress, std::vector<double>* frame_ms, const VideoViewOptions& view) {
   using Clock = std::chrono::steady_clock;
   VideoLoopResult out;
-  VideoFrontEndOptions front_options = options;
-  front_options.record_searches = !view.annotated_video_path.empty() || view.live_window;
-  VideoFrontEnd front(camera, front_options, map_options);
   std::unique_ptr<AnnotatedVideoFile> annotated;
   if (!view.annotated_video_path.empty())
     annotated = std::make_unique<AnnotatedVideoFile>(view.annotated_video_path, in.source->info().image_size,
@@ -83,6 +80,11 @@ VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& came
     else
       std::fprintf(stderr, "srslam: warning: --live: no display (DISPLAY and WAYLAND_DISPLAY unset); running without a window\n");
   }
+  // The search traces are kept only while something draws them.
+  const auto drawing = [&] { return annotated || (window && window->open()); };
+  VideoFrontEndOptions front_options = options;
+  front_options.record_searches = drawing();
+  VideoFrontEnd front(camera, front_options, map_options);
   FramePrefetcher frames(*in.source, max_frames);
   std::vector<bool> tracked;
   const auto keep = [&](std::vector<Submap> closed) {
@@ -112,7 +114,7 @@ VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& came
     t.warp_refused += r.stats.warp_refused;
     t.warp_unavailable += r.stats.warp_unavailable;
     t.detected += r.stats.detected;
-    if (annotated || (window && window->open())) {
+    if (drawing()) {
       FrameOverlay overlay;
       overlay.frame = f.index;
       overlay.submap_id = builder.current_submap_id();
@@ -122,6 +124,7 @@ VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& came
       const cv::Mat drawn = draw_frame_overlay(f.gray, overlay);
       if (annotated) annotated->write(drawn);
       if (window) window->show(drawn);
+      if (!drawing()) front.set_record_searches(false);  // the window was closed
     }
     keep(std::move(r.closed));
     ++out.frames;

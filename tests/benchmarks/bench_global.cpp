@@ -1,13 +1,16 @@
 // Google Benchmark of the global layer: optimize() on a 1000-base Sim(3) loop graph with
 // noisy odometry that drifts in scale and about 50 noisy loops, the size the issue asks to
-// solve in under 0.5 s. `build/bin/bench_global`; not a test, nothing here passes or fails.
+// solve in under 0.5 s; and one descriptor's lookup in the appearance index (what recall asks
+// per corner) against an exhaustive scan, as the number of stored submaps grows. `build/bin/bench_global`; not a test, nothing here passes or fails.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <random>
 #include <vector>
 
+#include "common/appearance_index.hpp"
 #include "global/sim3_ceres.hpp"
 #include "global/sim3_pose_graph.hpp"
 
@@ -112,6 +115,42 @@ void BM_EdgeEvaluate(benchmark::State& st) {
   }
 }
 BENCHMARK(BM_EdgeEvaluate);
+
+// `submaps` stored submaps of 30 random descriptors each (the video submaps' size); the query
+// is a noisy copy of a stored one, so there is one true neighbour among random ones.
+struct AppearanceScene {
+  std::vector<BinaryDescriptor> stored;
+  AppearanceIndex index;
+  BinaryDescriptor query{};
+  explicit AppearanceScene(int submaps) {
+    std::mt19937_64 rng(3);
+    for (int s = 0; s < submaps; ++s) {
+      std::vector<BinaryDescriptor> d(30);
+      for (BinaryDescriptor& x : d)
+        for (auto& b : x) b = static_cast<std::uint8_t>(rng() & 0xff);
+      stored.insert(stored.end(), d.begin(), d.end());
+      index.add(s, d);
+    }
+    query = stored[stored.size() / 2];
+    for (int k = 0; k < 20; ++k) query[static_cast<size_t>(k % 32)] ^= static_cast<std::uint8_t>(1u << (k % 8));
+  }
+};
+
+void BM_AppearanceNeighbours(benchmark::State& st) {
+  const AppearanceScene scene(static_cast<int>(st.range(0)));
+  for (auto _ : st) benchmark::DoNotOptimize(scene.index.neighbours(scene.query, 256));
+}
+BENCHMARK(BM_AppearanceNeighbours)->Arg(10)->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMicrosecond);
+
+void BM_AppearanceExhaustiveScan(benchmark::State& st) {  // what recall did before the index
+  const AppearanceScene scene(static_cast<int>(st.range(0)));
+  for (auto _ : st) {
+    int best = 257;
+    for (const BinaryDescriptor& d : scene.stored) best = std::min(best, hamming_distance(scene.query, d));
+    benchmark::DoNotOptimize(best);
+  }
+}
+BENCHMARK(BM_AppearanceExhaustiveScan)->Arg(10)->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace srslam
