@@ -228,7 +228,7 @@ std::vector<FeatureCandidate> VideoFrontEnd::candidates(const cv::Mat& gray, con
         }
       }
       if (best_id >= 0 && best <= options_.recall_max_hamming_bits &&
-          (second == std::numeric_limits<int>::max() || best < options_.recall_ratio * second))
+          best < options_.recall_ratio * std::min(second, options_.recall_unseen_second_bits))
         corners[k].distance = best;
     }
   }

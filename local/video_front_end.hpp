@@ -45,14 +45,14 @@ struct VideoFrontEndOptions {
   int recall_max_corners_per_cell = 8;  // detected per empty cell when recalling
   int recall_max_hamming_bits = 50;     // of 256: the global layer's acceptance limit
   double recall_ratio = 0.8;            // best < ratio · best of another feature id
-  // Recall's index hashing (its distance and ratio fields are unused). Finer than the global
-  // layer's 10 bits × 16 tables, because recall stands in for an exhaustive search, ratio test
-  // included, so the second best must be found too: an entry 60 bits away (the second best of a
-  // match at the 50-bit limit, at ratio 0.8) shares an 8-bit key with probability 0.12 per
-  // table, and 40 tables miss it with probability 0.007 (0.32 at 10 × 16). A lookup compares
-  // about 40/256 of the stored descriptors. On the procedural rendered loop all 391 recall
-  // decisions were the exhaustive scan's; with 24 tables 9 differed.
-  AppearanceIndexOptions recall_index{8, 40};
+  // Recall's index hashing (its distance and ratio fields are unused): the global layer's.
+  AppearanceIndexOptions recall_index;
+  // The hashing reaches an entry 46 bits away with probability 0.9 (it shares a 10-bit key in
+  // one of 16 tables), so a competitor farther than that may exist unseen: the second best is
+  // taken as at most this far, and a recalled match must be closer than 0.8 · 46 ≈ 37 bits as
+  // well as 0.8 × any competitor seen. Stricter than the exhaustive scan it replaces (which let
+  // a 50-bit match with a 63-bit competitor through), never laxer.
+  int recall_unseen_second_bits = 46;
   // The closed submaps just before the current one are not recalled from: the predecessor
   // covers the same view, and the global layer does not match against it either.
   int recall_skip_recent_submaps = 1;
@@ -111,9 +111,11 @@ class VideoFrontEnd {
   std::map<long, OrbDescriptor> descriptors_;  // by feature id, the features in the state
   std::map<long, OrbDescriptor> pending_descriptors_;  // this frame's described candidates
   // What recall matches against: the described features of the closed submaps old enough to
-  // recall from, in an LSH index of the kind the global layer uses (finer hashing, above), so a
-  // corner is compared with the entries that share one of its keys (tables × entries /
-  // 2^key_bits), not with every stored descriptor. A submap is added when it leaves the recent window
+  // recall from, in an LSH index hashed as the global layer's, so a corner is compared with the
+  // entries that share one of its keys (about 16/1024 of them), not with every stored
+  // descriptor (bench_global: 10 µs against 46 µs for a scan at 1000 submaps of 30). Hashing
+  // fine enough to reproduce the scan's decisions exactly (8-bit keys × 40 tables) was 10×
+  // slower than the scan itself, hence the rule for an unseen second best (above). A submap is added when it leaves the recent window
   // (recall_skip_recent_submaps), so no query has to skip anything; recall_ids_[k] are the
   // feature ids of the k-th submap added, in the order of its descriptors.
   AppearanceIndex recall_index_;

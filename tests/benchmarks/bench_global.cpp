@@ -122,7 +122,7 @@ struct AppearanceScene {
   std::vector<BinaryDescriptor> stored;
   AppearanceIndex index;
   BinaryDescriptor query{};
-  explicit AppearanceScene(int submaps) {
+  AppearanceScene(int submaps, int key_bits, int tables) : index(AppearanceIndexOptions{key_bits, tables}) {
     std::mt19937_64 rng(3);
     for (int s = 0; s < submaps; ++s) {
       std::vector<BinaryDescriptor> d(30);
@@ -136,14 +136,18 @@ struct AppearanceScene {
   }
 };
 
+// Arguments: submaps, key bits, tables (10 × 16: the global layer's hashing; 8 × 40: recall's).
 void BM_AppearanceNeighbours(benchmark::State& st) {
-  const AppearanceScene scene(static_cast<int>(st.range(0)));
+  const AppearanceScene scene(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)), static_cast<int>(st.range(2)));
   for (auto _ : st) benchmark::DoNotOptimize(scene.index.neighbours(scene.query, 256));
 }
-BENCHMARK(BM_AppearanceNeighbours)->Arg(10)->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_AppearanceNeighbours)
+    ->ArgsProduct({{10, 100, 1000, 10000}, {10}, {16}})
+    ->ArgsProduct({{10, 100, 1000, 10000}, {8}, {40}})
+    ->Unit(benchmark::kMicrosecond);
 
 void BM_AppearanceExhaustiveScan(benchmark::State& st) {  // what recall did before the index
-  const AppearanceScene scene(static_cast<int>(st.range(0)));
+  const AppearanceScene scene(static_cast<int>(st.range(0)), 10, 1);
   for (auto _ : st) {
     int best = 257;
     for (const BinaryDescriptor& d : scene.stored) best = std::min(best, hamming_distance(scene.query, d));
