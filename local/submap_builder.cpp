@@ -152,6 +152,18 @@ BuilderFrameReport SubmapBuilder::step(long frame, double timestamp_s, const Tra
   }
   last_matched_ = rep.tracker.matches.matched;
   rep.tracker.decisions = tracker_->manage(frame, candidates(filter_->state(), rep.tracker));
+  if (options_.record_close_diagnostics) {
+    SubmapCloseDiagnostics& d = close_diagnostics_[submap_id_];
+    for (const NewFeature& f : rep.tracker.decisions.add) d.started[f.id] = frame;
+    for (const long id : rep.tracker.decisions.delete_ids) d.deleted[id] = frame;
+    for (const long id : rep.tracker.decisions.convert_ids) d.converted[id] = frame;
+  }
+  // What the hand-off inherits if this frame closes the submap: what was seen in it, the
+  // features started from it included (hand_off skips any id no longer in the state).
+  started_last_frame_.clear();
+  for (const NewFeature& f : rep.tracker.decisions.add) started_last_frame_.push_back(f.id);
+  if (options_.handoff_features_started_at_close)
+    last_matched_.insert(last_matched_.end(), started_last_frame_.begin(), started_last_frame_.end());
   current_.frame_timestamps_s.push_back(timestamp_s);
   current_.frame_poses_base.push_back(current_pose_base());
   current_.last_frame = frame;
@@ -200,6 +212,18 @@ void SubmapBuilder::close_submap(bool lost) {
   // The export works on a copy: every inverse-depth feature that can be converted becomes XYZ,
   // the rest are marginalised (deleted), so the record holds points only.
   std::unique_ptr<Filter> post = filter_->clone();
+  // A feature started in the closing frame has nothing in this submap but its initialisation
+  // (the first pixel and the depth prior), which says nothing about the rest of the state. When
+  // it is handed off, the next submap carries that initialisation as its prior (not subtracted:
+  // an inherited inverse-depth entry), so this export leaves it out (marginalises it), or the
+  // join would count it twice.
+  if (!lost && options_.handoff_features_started_at_close) {
+    std::vector<long> started;
+    for (const long id : started_last_frame_)
+      for (const MapEntry& e : post->state().layout.entries)
+        if (e.id == id) started.push_back(id);
+    if (!started.empty()) post->delete_features(started);
+  }
   std::vector<long> id_entries;
   for (const MapEntry& e : post->state().layout.entries)
     if (e.kind == MapEntryKind::inverse_depth) id_entries.push_back(e.id);
@@ -210,6 +234,12 @@ void SubmapBuilder::close_submap(bool lost) {
     if (!st.ok) unconvertible.push_back(id);
   }
   if (!unconvertible.empty()) post->delete_features(unconvertible);
+  SubmapCloseDiagnostics scratch;
+  SubmapCloseDiagnostics& diag = options_.record_close_diagnostics ? close_diagnostics_[s.id] : scratch;
+  for (long id : id_entries)
+    if (std::find(unconvertible.begin(), unconvertible.end(), id) == unconvertible.end())
+      diag.converted_from_inverse_depth.push_back(id);
+  diag.unconvertible_deleted = unconvertible;
   std::vector<long> ids;
   const std::set<long> inherited(inherited_ids_.begin(), inherited_ids_.end());
   for (const MapEntry& e : post->state().layout.entries) {
@@ -221,6 +251,8 @@ void SubmapBuilder::close_submap(bool lost) {
     s.features.push_back(f);
     ids.push_back(e.id);
   }
+  for (long id : inherited_ids_)
+    if (std::find(ids.begin(), ids.end(), id) == ids.end()) diag.inherited_deleted.push_back(id);
   const FilterState& ps = post->state();
   s.exports_end_velocity = options_.export_handoff_velocity;
   s.end_velocity = ps.x.segment<6>(ps.layout.camera_offset() + kCamVel);

@@ -5,7 +5,8 @@
 //
 // Hand-off. The new base is the current camera pose, so in the new submap the camera starts
 // at the identity with zero uncertainty. It inherits the velocities and the features matched
-// in the last frame, re-expressed in the new base by an unscented change of frame over
+// in the last frame (and those started there, with handoff_features_started_at_close),
+// re-expressed in the new base by an unscented change of frame over
 // [features | camera]: an XYZ point becomes X' = R_cᵀ(X − r_c) with (R_c, r_c) the uncertain
 // camera, so their covariance carries the camera's uncertainty; an inverse-depth feature keeps
 // its ρ, its anchor moves like a point and its ray rotates, so the depth information it has
@@ -27,10 +28,18 @@
 // semidefinite, and prior and posterior are linearised at different points, so its symmetric
 // eigen-decomposition keeps the directions above a relative threshold and counts the rest.
 // Still not subtracted: the prior of an inherited inverse-depth feature (in other coordinates
-// than its exported XYZ form; a small double count on those points), and that of an inherited
-// feature deleted before the close.
+// than its exported XYZ form; a double count on those points), and that of an inherited
+// feature deleted before the close. A feature started in the closing frame is the exception
+// that is right: the closing export leaves it out (it holds only its initialisation), so its
+// inherited prior is its only copy. The double count is small only while few inverse-depth
+// features are handed off: with the map manager's conversion threshold at 1e-6 (every feature
+// inverse depth until the export; 11 handed off that way) the joining test measured 0.50 σ
+// and e^0.88 against the single filter, instead of 0.27 σ and e^0.43 (0.5 px, before the
+// closing-frame fix; tests/test_joining_matches_single_filter.cpp; the threshold also changes
+// the run's own conversions, so not all of that is the double count).
 #include <Eigen/Core>
 #include <functional>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -56,6 +65,31 @@ struct SubmapBuilderOptions {
   // velocities marginalised and their inherited prior left in (a double count); kept only so
   // that tests/test_joining_matches_single_filter.cpp can show what the velocity link changes.
   bool export_handoff_velocity = true;
+  // The hand-off inherits every feature seen in the last frame: the ones matched there and the
+  // ones started there (after the update). false: the matched ones only, as before, which
+  // dropped the features started in the closing frame (the bound closes exactly when features
+  // are added): their first pixel and depth prior were then deleted with them at the export
+  // (still inverse depth, unconvertible) and the next submap restarted them from the next frame,
+  // the information of that frame lost (tests/test_joining_matches_single_filter.cpp: with it
+  // the join agrees with one filter to 0.10 σ instead of 0.27 σ). Off by default because end to
+  // end it did worse, not yet understood (session 5, measured once each): lab_wall there and back
+  // 4.3 % from its start with no loop closed (0.57 % and 2 loops without), the rendered loop's
+  // loop not closed, the synthetic fault run's ATE 0.159 m against 0.049 m clean.
+  bool handoff_features_started_at_close = false;
+  // Keep a SubmapCloseDiagnostics per closed submap (close_diagnostics()); for tests.
+  bool record_close_diagnostics = false;
+};
+
+// What happened at one submap's close, for diagnostics (tests): the features that were still
+// inverse depth (converted to XYZ for the export, or deleted when they could not be), and the
+// inherited features no longer present (their prior is not subtracted).
+struct SubmapCloseDiagnostics {
+  std::vector<long> converted_from_inverse_depth;
+  std::vector<long> unconvertible_deleted;
+  std::vector<long> inherited_deleted;
+  std::map<long, long> started;  // feature id → the frame it was started in (this submap)
+  std::map<long, long> deleted;  // feature id → the frame the map manager deleted it
+  std::map<long, long> converted;  // feature id → the frame the map manager converted it to XYZ
 };
 
 struct BuilderFrameReport {
@@ -117,6 +151,8 @@ class SubmapBuilder {
   long null_directions_dropped() const { return null_dropped_total_; }
   long handoff_failures() const { return handoff_failures_; }
   long frames_tracked() const { return frames_tracked_; }
+  // Per closed submap id, what its close did (see SubmapCloseDiagnostics).
+  const std::map<long, SubmapCloseDiagnostics>& close_diagnostics() const { return close_diagnostics_; }
   // The camera pose of the last processed frame in the current base.
   SE3 current_pose_base() const;
 
@@ -154,13 +190,15 @@ class SubmapBuilder {
   Eigen::MatrixXd inherited_prior_;
   Eigen::VectorXd inherited_prior_mean_;  // its mean, same rows
   bool start_velocity_in_state_ = false;  // the state holds the start velocity's copy (an inherited start)
-  std::vector<long> last_matched_;
+  std::vector<long> last_matched_;  // what the hand-off inherits (see step())
+  std::vector<long> started_last_frame_;  // features started in the last processed frame
   int untracked_run_ = 0;
   bool fresh_start_ = true;
   double last_timestamp_s_ = 0;
   std::vector<Submap> closed_;
   long handoff_failures_ = 0;
   long frames_tracked_ = 0;
+  std::map<long, SubmapCloseDiagnostics> close_diagnostics_;
   long max_state_dim_ = 0, recoveries_total_ = 0, recoveries_seen_ = 0, null_dropped_total_ = 0;
 };
 

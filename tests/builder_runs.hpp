@@ -1,6 +1,7 @@
 #pragma once
 // A synthetic dataset fed to a SubmapBuilder frame by frame, as `srslam run` does it (the
 // known points in the first base's frame, every other observation a feature candidate).
+#include <map>
 #include <set>
 #include <vector>
 
@@ -18,6 +19,7 @@ struct BuilderFeed {
 struct BuiltRun {
   std::vector<Submap> submaps;  // every submap closed, the last one by finish()
   long tracked = 0;
+  std::map<long, SubmapCloseDiagnostics> close_diagnostics;  // by submap id
 };
 
 inline BuiltRun run_builder(const Dataset& data, const SubmapBuilderOptions& o, const BuilderFeed& feed = {}) {
@@ -52,6 +54,7 @@ inline BuiltRun run_builder(const Dataset& data, const SubmapBuilderOptions& o, 
   }
   b.finish();
   for (Submap& s : b.take_closed()) run.submaps.push_back(std::move(s));
+  run.close_diagnostics = b.close_diagnostics();
   return run;
 }
 

@@ -14,7 +14,9 @@
 // Why the same measurements reach both: the known points (gauge and scale) are constants of
 // the first base only, so the single run is given them only up to the close; without outliers
 // every visible feature is matched, so both runs make the same map decisions up to the close
-// and nearly the same after it.
+// and nearly the same after it (measured: the same features started and deleted in the same
+// frames at every noise level, `same_decisions`; at 0.5 px two conversions to XYZ one frame
+// apart).
 //
 // What "up to linearisation" means here, and the tolerance. The differences that are allowed
 // come from linearising at different points (the filter at each frame's prediction, the join at
@@ -34,6 +36,7 @@
 #include <map>
 #include <memory>
 #include <set>
+#include <string>
 #include <vector>
 
 #include <Eigen/Cholesky>
@@ -183,9 +186,14 @@ struct Agreement {
   double covariance_log_ratio = 0;  // max |log λ|, λ the eigenvalues of Σ_single⁻¹·Σ_joined
   double pose_covariance_log_ratio = 0;  // the same on the end camera's 6×6 block
   long landmarks = 0;
+  // The worst direction of the covariance ratio, by landmark: the share of its per-landmark
+  // weights (v_bᵀ·Σ_single,bb·v_b, v the generalised eigenvector) on the landmarks in `late`.
+  double worst_direction_late_share = 0;
 };
 
-Agreement compare(const PoseAndMap& single, const PoseAndMap& joined) {
+// `late`: the landmarks of interest for worst_direction_late_share.
+Agreement compare(const PoseAndMap& single, const PoseAndMap& joined, const std::set<long>& late = {}) {
+  std::vector<long> compared;
   std::vector<Eigen::Index> cs, cj;  // matching columns
   for (Eigen::Index i = 0; i < 6; ++i) {
     cs.push_back(i);
@@ -198,6 +206,7 @@ Agreement compare(const PoseAndMap& single, const PoseAndMap& joined) {
   for (const auto& [id, X] : single.landmarks) {
     if (joined.landmarks.count(id) == 0) continue;
     ++a.landmarks;
+    compared.push_back(id);
     d.conservativeResize(d.size() + 3);
     d.tail<3>() = joined.landmarks.at(id) - X;
     for (Eigen::Index k = 0; k < 3; ++k) {
@@ -224,6 +233,21 @@ Agreement compare(const PoseAndMap& single, const PoseAndMap& joined) {
     return w;
   };
   a.covariance_log_ratio = worst_log_ratio(Ps, Pj);
+  {
+    Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> g(Pj, Ps);
+    Eigen::Index worst = 0;
+    for (Eigen::Index i = 0; i < g.eigenvalues().size(); ++i)
+      if (std::abs(std::log(g.eigenvalues()(i))) > std::abs(std::log(g.eigenvalues()(worst)))) worst = i;
+    const Eigen::VectorXd v = g.eigenvectors().col(worst);
+    double all = 0, in_late = 0;
+    for (std::size_t q = 0; q < compared.size(); ++q) {
+      const Eigen::Index o = 6 + 3 * static_cast<Eigen::Index>(q);
+      const double w = v.segment<3>(o).dot(Ps.block<3, 3>(o, o) * v.segment<3>(o));
+      all += w;
+      if (late.count(compared[q])) in_late += w;
+    }
+    a.worst_direction_late_share = all > 0 ? in_late / all : 0;
+  }
   a.pose_covariance_log_ratio = worst_log_ratio(Ps.topLeftCorner(6, 6), Pj.topLeftCorner(6, 6));
   return a;
 }
@@ -234,6 +258,9 @@ struct NoiseLevelResult {
   long frames = 0;        // K
   long inverse_depth_at_handoff = 0;
   long inherited = 0;
+  // The two runs started and deleted the same features in the same frames.
+  bool same_decisions = false;
+  long converted_after_close = 0;  // compared landmarks the single filter made XYZ after the close
 };
 
 NoiseLevelResult at_noise(double sigma_px) {
@@ -243,14 +270,17 @@ NoiseLevelResult at_noise(double sigma_px) {
   so.pixel_sigma_px = sigma_px;
   const Dataset data = simulate_scenario("loop", so);
   SubmapBuilderOptions o;
+  o.handoff_features_started_at_close = true;  // the hand-off this test found (see the guard below)
   o.filter_options.sigma_pixel_px = sigma_px;
+  o.record_close_diagnostics = true;
 
   // The bounded run's first two submaps are what a run over [0, K) gives, K the frame after
   // the second close (the run is causal), so that is the single filter's span.
   NoiseLevelResult out;
   SubmapBuilderOptions bounded = o;
   bounded.max_features = kBoundFeatures;
-  std::vector<Submap> two = run_builder(data, bounded).submaps;
+  const BuiltRun bounded_run = run_builder(data, bounded);
+  std::vector<Submap> two = bounded_run.submaps;
   EXPECT_GE(two.size(), 3u) << "the bound must close two submaps inside the scene";
   if (two.size() < 3) return out;
   two.resize(2);
@@ -265,22 +295,41 @@ NoiseLevelResult at_noise(double sigma_px) {
   BuilderFeed feed;
   feed.frames = out.frames;
   feed.known_until = out.close_frame;
-  const std::vector<Submap> one = run_builder(data, single, feed).submaps;
+  const BuiltRun single_run = run_builder(data, single, feed);
+  const std::vector<Submap>& one = single_run.submaps;
   EXPECT_EQ(one.size(), 1u);
   if (one.size() != 1) return out;
+  // The map decisions of the two runs, and which landmarks became XYZ after the close (in the
+  // run or at the export): before it, the single filter and the first submap are the same
+  // filter, so only those can have been converted in different states.
+  const SubmapCloseDiagnostics& ds = single_run.close_diagnostics.at(0);
+  std::map<long, long> started, deleted;
+  bool restarted = false;  // a feature the second submap started again (the first one had it)
+  for (long k = 0; k < 2; ++k) {
+    const SubmapCloseDiagnostics& d = bounded_run.close_diagnostics.at(k);
+    for (const auto& [id, frame] : d.started) restarted = !started.emplace(id, frame).second || restarted;
+    deleted.insert(d.deleted.begin(), d.deleted.end());
+  }
+  out.same_decisions = !restarted && started == ds.started && deleted == ds.deleted;
+  std::set<long> late(ds.converted_from_inverse_depth.begin(), ds.converted_from_inverse_depth.end());
+  for (const auto& [id, frame] : ds.converted)
+    if (frame > out.close_frame) late.insert(id);
   EXPECT_EQ(one[0].null_directions_dropped, 0) << "the single filter's export must be invertible";
 
   JoiningResult result;
   const PoseAndMap joined = joined_estimate(two, &result);
   EXPECT_EQ(result.velocity_links, 1) << "the hand-off velocity must be a joining variable";
   EXPECT_EQ(result.status, JoiningStatus::kConverged) << result.message;
-  out.agreement = compare(single_filter_estimate(one[0]), joined);
+  out.agreement = compare(single_filter_estimate(one[0]), joined, late);
+  for (const long id : late) out.converted_after_close += joined.landmarks.count(id) > 0;
   std::printf("pixel sigma %.5f px, frames [0, %ld): close after frame %ld, %ld inherited (%ld inverse depth at the hand-off), "
               "%ld landmarks compared; estimate diff max %.3g sigma (end camera %.3g); covariance max |log ratio| "
-              "%.3g (end camera %.3g)\n",
+              "%.3g (end camera %.3g); %ld compared landmarks became XYZ after the close, %.2f of the worst "
+              "direction's weight on them; same decisions %d\n",
               sigma_px, out.frames, out.close_frame, out.inherited, out.inverse_depth_at_handoff, out.agreement.landmarks,
               out.agreement.estimate_sigmas, out.agreement.pose_estimate_sigmas, out.agreement.covariance_log_ratio,
-              out.agreement.pose_covariance_log_ratio);
+              out.agreement.pose_covariance_log_ratio, out.converted_after_close,
+              out.agreement.worst_direction_late_share, static_cast<int>(out.same_decisions));
   return out;
 }
 
@@ -290,21 +339,25 @@ void expect_same_scene(const NoiseLevelResult& a, const NoiseLevelResult& b) {
   EXPECT_EQ(a.close_frame, b.close_frame);
   EXPECT_EQ(a.frames, b.frames);
   EXPECT_EQ(a.inherited, b.inherited);
+  EXPECT_EQ(a.inverse_depth_at_handoff, b.inverse_depth_at_handoff);
 }
 
 // A guard at the runs' own noise (0.5 px), NOT the linearisation claim: the bounds are the
 // agreement measured with the format-3 export (hand-off velocity linked and its prior
-// subtracted, the likelihood's mean offset, the hand-off's scale held): 0.27 σ in the
-// estimates, end camera 0.25 σ; covariance within e^0.43 in every direction, end camera
-// e^0.086 — with a margin, so that a change that makes the hand-off or the export worse is
-// seen. Format 2 measured 1.12 σ (0.97 σ), e^0.46 (e^0.32). Why the rest is not smaller is the
-// next test's subject.
+// subtracted, the likelihood's mean offset, the hand-off's scale held) and the hand-off that
+// inherits the features started in the closing frame (SubmapBuilderOptions::
+// handoff_features_started_at_close): 0.098 σ in the estimates, end camera 0.091 σ; covariance
+// within e^0.41 in every direction, end camera e^0.080 — with a margin, so that a change that
+// makes the hand-off or the export worse is seen. Before that hand-off fix: 0.27 σ (0.25 σ),
+// e^0.43 (e^0.086); format 2: 1.12 σ (0.97 σ), e^0.46 (e^0.32). Why the rest is not smaller is
+// the next test's subject.
 TEST(JoiningMatchesSingleFilter, AgreesAsMeasuredAtTheRunsNoise) {
   const NoiseLevelResult r = at_noise(0.5);
   ASSERT_GT(r.agreement.landmarks, 20);
-  EXPECT_EQ(r.inverse_depth_at_handoff, 0);
-  EXPECT_LT(r.agreement.estimate_sigmas, 0.4);
-  EXPECT_LT(r.agreement.pose_estimate_sigmas, 0.4);
+  EXPECT_TRUE(r.same_decisions);
+  EXPECT_EQ(r.inverse_depth_at_handoff, 4);  // the features started in the closing frame
+  EXPECT_LT(r.agreement.estimate_sigmas, 0.15);
+  EXPECT_LT(r.agreement.pose_estimate_sigmas, 0.15);
   EXPECT_LT(r.agreement.covariance_log_ratio, 0.5);
   EXPECT_LT(r.agreement.pose_covariance_log_ratio, 0.15);
 }
@@ -320,17 +373,50 @@ TEST(JoiningMatchesSingleFilter, AgreesAsMeasuredAtTheRunsNoise) {
 //   + velocity link only, 0.5 px: 1.11 σ (0.96 σ), e^0.46 (e^0.32): the velocity prior was
 //     not the main cause;
 //   + hand-off scale row, 0.5 px: 0.94 σ (0.77 σ), e^0.44 (e^0.094);
-//   + the likelihood's mean (sqrt_information_offset), i.e. format 3 as it is:
+//   + the likelihood's mean (sqrt_information_offset), i.e. format 3:
 //             0.5 px:     0.27 σ (0.25 σ)         e^0.43 (e^0.086)
 //             0.25 px:    0.23 σ (0.22 σ)         e^0.41 (e^0.080)
 //             0.125 px:   0.18 σ (0.084 σ)        e^0.59 (e^0.15)
-// The estimates now agree to a quarter of a σ and fall with the noise, but by 0.85 per halving,
-// not 0.5. What is left in the covariance: the worst direction (joined variance ×1.54 at
-// 0.5 px) is a collective one over the second submap's new features (no single feature's 3×3
-// block differs by more than e^0.15), three of which are still inverse depth at the close; it
-// does not shrink with the pixel noise. Not yet explained (candidates: the inverse-depth
-// features' depth prior σ_ρ, which the pixel noise does not scale, and their conversion to XYZ
-// at the export, both of which both runs do but in different frames).
+//   + the hand-off inherits the features started in the closing frame (a bookkeeping loss:
+//     the bound closes right after manage() adds features, the hand-off took only the matched
+//     ones, so those four were deleted at the export (inverse depth, unconvertible) and the
+//     second submap restarted them from the next frame: their first pixel was lost to the join
+//     but not to the single filter; found by recording each run's map decisions):
+//             0.5 px:     0.098 σ (0.091 σ)       e^0.41 (e^0.080)
+//             0.25 px:    0.11 σ (0.087 σ)        e^0.41 (e^0.081)
+//             0.125 px:   0.24 σ (0.14 σ)         e^0.58 (e^0.14)
+// The estimates improved threefold at 0.5 and 0.25 px but no longer fall with the noise; the
+// covariance was not touched. Ruled out for what is left (each measured): directions dropped
+// by the export's eigen floor (none in either submap or the single filter, so the floor does
+// not matter); the held hand-off scale (measured before the hand-off fix, 0.5 px: σ = 1e-2:
+// 0.32 σ, e^0.43; no row: 1.13 σ, e^0.48; the covariance does not move); inherited features deleted before the close (none);
+// inherited features re-observed as new (none); different map decisions (the two runs start
+// and delete the same features in the same frames at every level: same_decisions); the
+// conversion to XYZ at the export (at 0.25 px no feature of the second submap is still
+// inverse depth at its close, and the ratio is the same e^0.41); the sigma scheme (paper
+// e^0.41, cubature e^0.38 at 0.25 px); the depth prior's σ_ρ (ρ0 = σ_ρ = 0.3: e^0.30, 0.32,
+// 0.28 at the three levels: lower, still flat).
+// What it is: the ID → XYZ conversion *during the run* (the map manager's, at the linearity
+// index threshold, 0.1). The worst direction has 0.97 / 0.90 / 0.92 of its per-landmark weight
+// on the 17-19 compared landmarks that were converted after the close (printed); before the
+// close the first submap and the single filter are the same filter, so only those can have
+// been converted in different states (world frame and the whole map in the single filter, the
+// second base and a smaller state in the submap). And at 0.25 px, same decisions throughout,
+// the ratio follows the threshold: 0.05 → e^0.19, 0.07 → e^0.34, 0.10 → e^0.41, 0.14 →
+// e^0.56, about 4·L_d. A conversion at a fixed linearity index is equally non-linear at every
+// pixel noise (with less noise it just happens sooner), so its approximation error is a fixed
+// fraction that the premise of this test does not allow for; the unscented conversion uses the
+// sigma points of the whole state (local/feature_conversion.hpp), so that error depends on
+// the state it is done in. Checked on its own (a throwaway test, not kept): the same ID entry
+// with the same 6 × 6 covariance, converted by the SRUKF alone and after another XYZ entry
+// correlated with its ρ and anchor (0.6 / 0.95), gives 3 × 3 covariances e^0.010 / e^0.004
+// apart at σ_ρ/ρ = 0.05, e^0.042 / e^0.016 at 0.1, e^0.17 / e^0.062 at 0.2 (the unscented
+// vs linearised difference: e^0.022, 0.090, 0.37): per point small, but the worst direction
+// is a combination whose variance is hundreds of times smaller than the sum of its
+// per-landmark parts, which magnifies it. Not an information bookkeeping error of the export
+// or the join; not fixed yet. Untested: a
+// conversion that is state-independent (over the entry's own 6 × 6 block, or linearised)
+// would show whether the rest then shrinks with the noise.
 TEST(JoiningMatchesSingleFilter, DISABLED_DifferenceShrinksWithTheNoise) {
   std::vector<NoiseLevelResult> r;
   for (const double sigma : {0.5, 0.25, 0.125}) r.push_back(at_noise(sigma));
