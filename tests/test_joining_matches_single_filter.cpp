@@ -414,9 +414,14 @@ TEST(JoiningMatchesSingleFilter, AgreesAsMeasuredAtTheRunsNoise) {
 // vs linearised difference: e^0.022, 0.090, 0.37): per point small, but the worst direction
 // is a combination whose variance is hundreds of times smaller than the sum of its
 // per-landmark parts, which magnifies it. Not an information bookkeeping error of the export
-// or the join; not fixed yet. Untested: a
-// conversion that is state-independent (over the entry's own 6 × 6 block, or linearised)
-// would show whether the rest then shrinks with the noise.
+// or the join; not fixed yet. Then tested (session 5, an experiment not kept): the linearised
+// conversion X = f(e), S_e → S_e·Jᵀ, which depends only on the entry's own marginal and
+// cross-covariances, in the SRUKF everywhere, left the figures where they were (e^0.416 /
+// 0.406 / 0.576 against 0.414 / 0.405 / 0.575), so the unscented conversion's dependence on the
+// rest of the state is NOT the cause. The threshold scaled with the noise (0.1, 0.05, 0.025 at
+// 0.5, 0.25, 0.125 px) gave e^0.41 / 0.19 / 0.57 and 0.098 / 0.068 / 0.095 σ (the last level a
+// different scene), and 0.05 at 0.5 px gave e^0.77: the conversion's timing matters, how is
+// not understood yet.
 TEST(JoiningMatchesSingleFilter, DISABLED_DifferenceShrinksWithTheNoise) {
   std::vector<NoiseLevelResult> r;
   for (const double sigma : {0.5, 0.25, 0.125}) r.push_back(at_noise(sigma));
