@@ -25,6 +25,10 @@ namespace {
 constexpr long kStartVelocityId = -1;
 constexpr long kStartAngularVelocityId = -2;
 bool is_start_velocity(long id) { return id == kStartVelocityId || id == kStartAngularVelocityId; }
+bool is_old_camera_pose(long id) {
+  return id == SubmapBuilder::kOldCameraPositionId || id == SubmapBuilder::kOldCameraRotationId;
+}
+bool is_feature(long id) { return !is_start_velocity(id) && !is_old_camera_pose(id); }
 
 // Index of each id in a layout.
 std::map<long, size_t> entry_index(const MapLayout& layout) {
@@ -175,7 +179,8 @@ BuilderFrameReport SubmapBuilder::step(long frame, double timestamp_s, const Tra
 
   untracked_run_ = rep.tracker.tracked ? 0 : untracked_run_ + 1;
   const bool lost = untracked_run_ >= options_.lost_after_untracked_frames;
-  const long features = static_cast<long>(filter_->state().layout.entries.size()) - (start_velocity_in_state_ ? 2 : 0);
+  const auto& entries = filter_->state().layout.entries;
+  const long features = std::count_if(entries.begin(), entries.end(), [](const MapEntry& e) { return is_feature(e.id); });
   const bool full = !options_.single_map && features >= options_.max_features;
   if (lost || full) {
     close_submap(lost);
@@ -194,21 +199,7 @@ std::vector<Submap> SubmapBuilder::take_closed() {
   return out;
 }
 
-void SubmapBuilder::close_submap(bool lost) {
-  Submap& s = current_;
-  s.closed_by_lost_track = lost;
-  s.end_pose_base = s.frame_poses_base.empty() ? SE3() : s.frame_poses_base.back();
-
-  if (!tracker_->any_alive()) {
-    // The filter broke: its last state is not trusted, so the record keeps the poses up to the
-    // failure and no features or information (the global layer sees an unlinked submap).
-    s.closed_by_lost_track = true;
-    s.sqrt_information = Eigen::MatrixXd(0, 6);
-    closed_.push_back(std::move(s));
-    start_afresh(closed_.back().last_frame + 1);
-    stamp_run_counters(&closed_.back());
-    return;
-  }
+std::unique_ptr<Filter> SubmapBuilder::export_copy(bool lost, SubmapCloseDiagnostics* diag) const {
   // The export works on a copy: every inverse-depth feature that can be converted becomes XYZ,
   // the rest are marginalised (deleted), so the record holds points only.
   std::unique_ptr<Filter> post = filter_->clone();
@@ -234,16 +225,37 @@ void SubmapBuilder::close_submap(bool lost) {
     if (!st.ok) unconvertible.push_back(id);
   }
   if (!unconvertible.empty()) post->delete_features(unconvertible);
+  if (diag) {
+    for (long id : id_entries)
+      if (std::find(unconvertible.begin(), unconvertible.end(), id) == unconvertible.end())
+        diag->converted_from_inverse_depth.push_back(id);
+    diag->unconvertible_deleted = unconvertible;
+  }
+  return post;
+}
+
+void SubmapBuilder::close_submap(bool lost) {
+  Submap& s = current_;
+  s.closed_by_lost_track = lost;
+  s.end_pose_base = s.frame_poses_base.empty() ? SE3() : s.frame_poses_base.back();
+
+  if (!tracker_->any_alive()) {
+    // The filter broke: its last state is not trusted, so the record keeps the poses up to the
+    // failure and no features or information (the global layer sees an unlinked submap).
+    s.closed_by_lost_track = true;
+    s.sqrt_information = Eigen::MatrixXd(0, 6);
+    closed_.push_back(std::move(s));
+    start_afresh(closed_.back().last_frame + 1);
+    stamp_run_counters(&closed_.back());
+    return;
+  }
   SubmapCloseDiagnostics scratch;
   SubmapCloseDiagnostics& diag = options_.record_close_diagnostics ? close_diagnostics_[s.id] : scratch;
-  for (long id : id_entries)
-    if (std::find(unconvertible.begin(), unconvertible.end(), id) == unconvertible.end())
-      diag.converted_from_inverse_depth.push_back(id);
-  diag.unconvertible_deleted = unconvertible;
+  const std::unique_ptr<Filter> post = export_copy(lost, &diag);
   std::vector<long> ids;
   const std::set<long> inherited(inherited_ids_.begin(), inherited_ids_.end());
   for (const MapEntry& e : post->state().layout.entries) {
-    if (is_start_velocity(e.id)) continue;
+    if (!is_feature(e.id)) continue;
     SubmapFeature f;
     f.id = e.id;
     f.position_base = post->state().x.segment<3>(e.offset);
@@ -273,7 +285,7 @@ void SubmapBuilder::close_submap(bool lost) {
   }
   FilterState x0;
   Eigen::MatrixXd P0;
-  hand_off(last_matched_, &x0, &P0);
+  hand_off(last_matched_, false, &x0, &P0);
   s.handoff.mean = x0.x;
   s.handoff.rotation_reference = x0.R_E;
   for (const MapEntry& e : x0.layout.entries) {
@@ -292,6 +304,17 @@ void SubmapBuilder::close_submap(bool lost) {
     start_afresh(next_first);
   }
   stamp_run_counters(&closed_.back());
+}
+
+void SubmapBuilder::reanchor_at_camera() {
+  std::vector<long> all;
+  for (const MapEntry& e : filter_->state().layout.entries)
+    if (is_feature(e.id)) all.push_back(e.id);
+  reanchor_rotation_reference_ = filter_->state().R_E;
+  FilterState x0;
+  Eigen::MatrixXd P0;
+  hand_off(all, true, &x0, &P0);
+  filter_->initialise(x0, P0);
 }
 
 void SubmapBuilder::stamp_run_counters(Submap* s) const {
@@ -399,7 +422,8 @@ void SubmapBuilder::start_afresh(long first_frame) {
   cholesky_upper_semidefinite(P0, &last.handoff.sqrt_covariance);
 }
 
-void SubmapBuilder::hand_off(const std::vector<long>& visible, FilterState* x0, Eigen::MatrixXd* P0) const {
+void SubmapBuilder::hand_off(const std::vector<long>& visible, bool keep_camera_pose, FilterState* x0,
+                             Eigen::MatrixXd* P0) const {
   const FilterState& st = filter_->state();
   const std::map<long, size_t> index = entry_index(st.layout);
   std::vector<Eigen::Index> cols;
@@ -415,7 +439,9 @@ void SubmapBuilder::hand_off(const std::vector<long>& visible, FilterState* x0, 
   const Eigen::Index cam = st.layout.camera_offset();
   const Eigen::Index map_dim = static_cast<Eigen::Index>(cols.size());
   for (Eigen::Index i = 0; i < kCameraDim; ++i) cols.push_back(cam + i);
-  const Eigen::Index L = map_dim + kCameraDim, out_dim = map_dim + 6;
+  // With keep_camera_pose the old camera pose [r δφ] follows the features as two entries.
+  const Eigen::Index pose_dim = keep_camera_pose ? 6 : 0, new_map_dim = map_dim + pose_dim;
+  const Eigen::Index L = map_dim + kCameraDim, out_dim = new_map_dim + 6;
   const Eigen::MatrixXd Pj = select(filter_->covariance(), cols);
   Eigen::VectorXd xj(L);
   for (Eigen::Index i = 0; i < L; ++i) xj(i) = st.x(cols[static_cast<size_t>(i)]);
@@ -437,8 +463,9 @@ void SubmapBuilder::hand_off(const std::vector<long>& visible, FilterState* x0, 
         y.segment<3>(o + 3) = Rt * (x.segment<3>(o + 3) - r);
       }
     }
-    y.segment<3>(map_dim) = x.segment<3>(map_dim + kCamVel);
-    y.segment<3>(map_dim + 3) = x.segment<3>(map_dim + kCamAngVel);
+    if (keep_camera_pose) y.segment<6>(map_dim) = x.segment<6>(map_dim + kCamPos);  // [r δφ]
+    y.segment<3>(new_map_dim) = x.segment<3>(map_dim + kCamVel);
+    y.segment<3>(new_map_dim + 3) = x.segment<3>(map_dim + kCamAngVel);
     return y;
   };
   // The unscented transform in the central form, positive semidefinite by construction; the
@@ -466,16 +493,24 @@ void SubmapBuilder::hand_off(const std::vector<long>& visible, FilterState* x0, 
 
   x0->layout = MapLayout();
   for (const MapEntry& e : kept) x0->layout.entries.push_back(e);  // offsets match the joint order
+  if (keep_camera_pose)
+    for (const long id : {SubmapBuilder::kOldCameraPositionId, SubmapBuilder::kOldCameraRotationId}) {
+      MapEntry e;
+      e.id = id;
+      e.kind = MapEntryKind::xyz;
+      e.offset = x0->layout.map_dim();
+      x0->layout.entries.push_back(e);
+    }
   x0->R_E = Eigen::Matrix3d::Identity();
-  x0->x.setZero(map_dim + kCameraDim);
-  x0->x.head(map_dim) = ymean.head(map_dim);
-  x0->x.segment<6>(map_dim + kCamVel) = ymean.segment<6>(map_dim);
-  P0->setZero(map_dim + kCameraDim, map_dim + kCameraDim);
+  x0->x.setZero(new_map_dim + kCameraDim);
+  x0->x.head(new_map_dim) = ymean.head(new_map_dim);
+  x0->x.segment<6>(new_map_dim + kCamVel) = ymean.segment<6>(new_map_dim);
+  P0->setZero(new_map_dim + kCameraDim, new_map_dim + kCameraDim);
   // The camera pose rows stay exactly zero: the base is the camera.
-  P0->topLeftCorner(map_dim, map_dim) = Py.topLeftCorner(map_dim, map_dim);
-  P0->block(0, map_dim + kCamVel, map_dim, 6) = Py.topRightCorner(map_dim, 6);
-  P0->block(map_dim + kCamVel, 0, 6, map_dim) = Py.bottomLeftCorner(6, map_dim);
-  P0->block<6, 6>(map_dim + kCamVel, map_dim + kCamVel) = Py.bottomRightCorner(6, 6);
+  P0->topLeftCorner(new_map_dim, new_map_dim) = Py.topLeftCorner(new_map_dim, new_map_dim);
+  P0->block(0, new_map_dim + kCamVel, new_map_dim, 6) = Py.topRightCorner(new_map_dim, 6);
+  P0->block(new_map_dim + kCamVel, 0, 6, new_map_dim) = Py.bottomLeftCorner(6, new_map_dim);
+  P0->block<6, 6>(new_map_dim + kCamVel, new_map_dim + kCamVel) = Py.bottomRightCorner(6, 6);
 }
 
 Eigen::MatrixXd SubmapBuilder::export_sqrt_information(const Filter& post, const std::vector<long>& ids,

@@ -131,6 +131,26 @@ class SubmapBuilder {
 
   // The current submap's filter state (in its base).
   const FilterState& filter_state() const { return filter_->state(); }
+  // The current submap's filter (its covariance too), for tests.
+  const Filter& filter() const { return *filter_; }
+
+  // A single filter in the coordinates the submaps use, for the joining test's oracle
+  // (tests/test_joining_matches_single_filter.cpp). Re-expresses the whole state in the current
+  // camera's frame by the hand-off's change of frame (every feature, not only the visible ones)
+  // and keeps the camera's pose in the old frame as two static entries no measurement touches:
+  // kOldCameraPositionId holds r and kOldCameraRotationId δφ, the rotation being
+  // reanchor_rotation_reference()·Exp(δφ). The filter, the tracker and the submap record go on
+  // (the record's later poses are in the new frame). Why a world-frame single filter is not the
+  // oracle: it linearises every update about a state that also carries the uncertainty of where
+  // the submap base is, and on the test's scene that alone moves it e^0.2 away from the same
+  // filter re-anchored (measured in that test's comments).
+  void reanchor_at_camera();
+  static constexpr long kOldCameraPositionId = -3, kOldCameraRotationId = -4;
+  // The current filter as the export sees it at a close: every inverse-depth feature converted to
+  // XYZ (deleted where it cannot be), the features started in this frame left out when they are
+  // handed off (and the track not lost). Records the conversions in *diag if given.
+  std::unique_ptr<Filter> export_copy(bool lost, SubmapCloseDiagnostics* diag = nullptr) const;
+  const Eigen::Matrix3d& reanchor_rotation_reference() const { return reanchor_rotation_reference_; }
 
   // Closes the current submap now (end of the run).
   void finish();
@@ -171,7 +191,9 @@ class SubmapBuilder {
   Eigen::MatrixXd export_sqrt_information(const Filter& posterior, const std::vector<long>& feature_ids,
                                           long* dropped, Eigen::VectorXd* offset) const;
   // The next submap's start from the current filter: state and covariance in the new base.
-  void hand_off(const std::vector<long>& visible, FilterState* x0, Eigen::MatrixXd* P0) const;
+  // With keep_camera_pose, the camera pose before the change of frame follows as two entries
+  // (see reanchor_at_camera()).
+  void hand_off(const std::vector<long>& visible, bool keep_camera_pose, FilterState* x0, Eigen::MatrixXd* P0) const;
   // Opens the next submap from a recorded hand-off; false if the filter refuses it.
   bool open_from_handoff(const SubmapHandoff& handoff, long first_frame, long previous_id);
   void stamp_run_counters(Submap* s) const;
@@ -189,6 +211,7 @@ class SubmapBuilder {
   // order), then the start velocity [v_s ω_s] when start_velocity_in_state_.
   Eigen::MatrixXd inherited_prior_;
   Eigen::VectorXd inherited_prior_mean_;  // its mean, same rows
+  Eigen::Matrix3d reanchor_rotation_reference_ = Eigen::Matrix3d::Identity();
   bool start_velocity_in_state_ = false;  // the state holds the start velocity's copy (an inherited start)
   std::vector<long> last_matched_;  // what the hand-off inherits (see step())
   std::vector<long> started_last_frame_;  // features started in the last processed frame

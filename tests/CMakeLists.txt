@@ -82,6 +82,7 @@ srslam_test(test_viz_output)
 srslam_test(test_file_storage_open)
 srslam_test(test_submap_joining)
 srslam_test(test_joining_matches_single_filter)
+srslam_test(test_submap_matches_reanchored_filter)
 srslam_test(test_render_world)
 # The catalogue of bad input and the frame faults of a video run (issue "Reliability"): they
 # run the built executable on small rendered loops.
