@@ -24,8 +24,8 @@
 // single filter's own standard deviations they shrink with the noise. An error of information
 // bookkeeping (a prior counted twice, a wrong frame) does not shrink: it is a fixed fraction of
 // the information at every noise level. So the second test runs the same scene with the pixel
-// noise (data and filter alike; the same draws, scaled) at 0.5 and 0.25 px and requires the
-// differences to fall with it.
+// noise (data and filter alike; the same draws, scaled; the ID → XYZ threshold with it) at 0.5
+// and 0.25 px and requires the differences to fall with it.
 //
 // Which single filter. Two are compared: the builder in single-map mode kept in the first
 // base's frame (the "world-frame" filter), and the same filter re-anchored at the close
@@ -67,6 +67,9 @@ namespace {
 constexpr long kSceneFrames = 400;  // more than the two submaps need
 constexpr int kBoundFeatures = 30;
 constexpr uint64_t kSeed = 3;
+// The map manager's ID → XYZ linearity threshold per pixel of noise: 0.1 (the default) at 0.5 px.
+// A linearisation size like any other, so it scales with the noise here (see the second test).
+constexpr double kConversionThresholdPerPixel = 0.2;
 
 // An estimate of [end camera (r, δφ) | landmarks] in the first base's frame with its covariance,
 // in the filter's error convention (r_true = r̂ + δr, R_true = R̂·Exp(δφ), X_true = X̂ + δX).
@@ -327,6 +330,11 @@ struct NoiseLevelResult {
   bool same_decisions = false;
   long converted_after_close = 0;  // compared landmarks the single filter made XYZ after the close
   long left_out = 0;  // landmarks left out of the comparison with the oracle (see at_noise)
+  // |R·e|² of each submap at the joined solution, and its rows: how far the join had to move
+  // each submap from its own estimate, in its own information (about its rows when the two are
+  // consistent with one another).
+  std::array<double, 2> submap_chi2{};
+  std::array<long, 2> submap_rows{};
 };
 
 NoiseLevelResult at_noise(double sigma_px) {
@@ -339,6 +347,7 @@ NoiseLevelResult at_noise(double sigma_px) {
   o.handoff_features_started_at_close = true;  // the hand-off this test found (see the guard below)
   o.filter_options.sigma_pixel_px = sigma_px;
   o.record_close_diagnostics = true;
+  o.tracker.map.linearity_threshold = kConversionThresholdPerPixel * sigma_px;
 
   // The bounded run's first two submaps are what a run over [0, K) gives, K the frame after
   // the second close (the run is causal), so that is the single filter's span.
@@ -407,6 +416,10 @@ NoiseLevelResult at_noise(double sigma_px) {
   out.agreement = compare(reanchored_single_estimate(*reanchored_run.final_export, reanchored_run.reanchor_rotation_reference),
                           joined, late, unconverted_at_close);
   for (const long id : late) out.converted_after_close += joined.landmarks.count(id) > 0;
+  for (long k = 0; k < 2; ++k) {
+    out.submap_chi2[static_cast<size_t>(k)] = result.submap_chi2.count(k) ? result.submap_chi2.at(k) : -1.0;
+    out.submap_rows[static_cast<size_t>(k)] = static_cast<long>(two[static_cast<size_t>(k)].sqrt_information.rows());
+  }
   const auto line = [](const char* name, const Agreement& a) {
     std::printf("  against the %s: estimate diff max %.3g sigma (end camera %.3g); covariance max |log ratio| %.3g "
                 "(end camera %.3g); %.2f of the worst direction's weight on the landmarks converted after the close\n",
@@ -415,9 +428,10 @@ NoiseLevelResult at_noise(double sigma_px) {
   };
   std::printf("pixel sigma %.5f px, frames [0, %ld): close after frame %ld, %ld inherited (%ld inverse depth at the "
               "hand-off), %ld landmarks compared (%ld inverse depth at the close left out of the oracle's), %ld made "
-              "XYZ after the close; same decisions %d\n",
+              "XYZ after the close; same decisions %d; joined chi2 %.1f / %ld and %.1f / %ld rows\n",
               sigma_px, out.frames, out.close_frame, out.inherited, out.inverse_depth_at_handoff, out.agreement_world.landmarks,
-              out.left_out, out.converted_after_close, static_cast<int>(out.same_decisions));
+              out.left_out, out.converted_after_close, static_cast<int>(out.same_decisions), out.submap_chi2[0],
+              out.submap_rows[0], out.submap_chi2[1], out.submap_rows[1]);
   line("single filter re-anchored at the close", out.agreement);
   line("single filter in the first base's frame", out.agreement_world);
   return out;
@@ -454,18 +468,25 @@ TEST(JoiningMatchesSingleFilter, AgreesAsMeasuredAtTheRunsNoise) {
 
 // The property that could fail: against the oracle, halving the noise (0.5 → 0.25 px, the same
 // scene: K = 199, close after frame 114, the same decisions) must shrink both differences below
-// 0.7 of what they were. Measured (session 6): estimate 0.124 → 0.040 σ (×0.32), covariance
-// e^0.29 → e^0.17 (×0.57). Against the world-frame filter the same runs give 0.098 → 0.106 σ and
-// e^0.414 → e^0.405: no shrinking, which is what the earlier sessions measured and could not
-// explain (their figures and what they ruled out are in the README).
-// Not hidden by the choice of the two levels, measured on the way: between them the covariance
-// does not fall steadily (0.42 px e^0.20, 0.35 px e^0.16, 0.30 px e^0.15; estimates 0.090, 0.063,
-// 0.050 σ); at 0.21 px (close after 112) 0.046 σ, e^0.092; at 0.1 px (close after 92) 0.029 σ,
-// e^0.12. At 0.15 and 0.125 px the scene differs (K = 196) and the join is worse: 0.22 σ, e^0.68
-// and 0.38 σ, e^0.91, with 0.84 of the worst direction on one landmark seen only by the first
-// submap, a far point whose covariance is 130 times longer than wide (its depth still mostly the
-// prior's). A linearisation whose size the depth prior sets, not the pixel noise, would behave
-// like that; that is a guess, not measured.
+// 0.7 of what they were. Every linearisation must shrink with the noise for that to be the
+// claim, so the ID → XYZ threshold does too (kConversionThresholdPerPixel: 0.1 at 0.5 px, the
+// default; 0.05 at 0.25 px): at a fixed threshold a feature becomes XYZ at the same relative
+// depth uncertainty at every noise level, a non-linearity that does not shrink.
+// Measured (session 6): estimate 0.124 → 0.041 σ (×0.33), covariance e^0.29 → e^0.079 (×0.27);
+// joined χ² 8.7 + 20.1 and 8.1 + 20.3 over 96 + 99 rows. Between them, 0.42 / 0.35 / 0.30 px:
+// 0.090 / 0.067 / 0.054 σ, e^0.18 / 0.13 / 0.10; 0.21 and 0.177 px (close after 112): 0.049 and
+// 0.040 σ, e^0.081 and 0.073. The world-frame filter does not shrink (0.098 → 0.068 σ, e^0.41 →
+// e^0.19, its worst direction 0.96 on the landmarks made XYZ after the close).
+// With the threshold left at 0.1: ×0.32 and ×0.57 (e^0.29 → e^0.17), then flat (e^0.15 at 0.30
+// px); at 0.15 and 0.125 px (another scene, K = 196) e^0.68 and e^0.91, and there the two
+// submaps no longer agree with one another: joined χ² 55 + 50 and 121 + 82 (the join moves
+// inherited points by χ² 20–38 each from the first submap's estimate, against about 1 at 0.5
+// px). With the threshold scaled, that scene gives 0.118 σ, e^0.20 and χ² 15 + 27.
+// Not covered: the prior of a feature handed off in inverse depth is not subtracted (header of
+// local/submap_builder.hpp). At 0.1 px with the scaled threshold every inherited feature is still
+// inverse depth at the close (15) and the join is 0.53 σ, e^0.61 from the oracle; leaving those
+// features out of the closing export instead was worse (1.18 σ, e^8.9: it loses their
+// correlation with the base).
 TEST(JoiningMatchesSingleFilter, DifferenceShrinksWithTheNoise) {
   std::vector<NoiseLevelResult> r;
   for (const double sigma : {0.5, 0.25}) r.push_back(at_noise(sigma));
