@@ -142,8 +142,9 @@ class SubmapBuilder {
   // reanchor_rotation_reference()·Exp(δφ). The filter, the tracker and the submap record go on
   // (the record's later poses are in the new frame). Why a world-frame single filter is not the
   // oracle: it linearises every update about a state that also carries the uncertainty of where
-  // the submap base is, and on the test's scene that alone moves it e^0.2 away from the same
-  // filter re-anchored (measured in that test's comments).
+  // the submap base is, and on the test's scene that alone moves it e^0.2–0.27 away from the same
+  // filter re-anchored, which the next submap matches to e^0.005
+  // (tests/test_submap_matches_reanchored_filter.cpp).
   void reanchor_at_camera();
   static constexpr long kOldCameraPositionId = -3, kOldCameraRotationId = -4;
   // The current filter as the export sees it at a close: every inverse-depth feature converted to

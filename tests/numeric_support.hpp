@@ -19,4 +19,20 @@ double max_abs_diff(const A& a, const B& b) {
   return m;
 }
 
+// J·P·Jᵀ, J the central-difference Jacobian of y at x: the covariance of y(x) for x ~ N(x, P),
+// linearised at x.
+template <typename F>
+Eigen::MatrixXd linearised_covariance(const F& y, const Eigen::VectorXd& x, const Eigen::MatrixXd& P,
+                                      double step = 1e-6) {
+  const Eigen::VectorXd y0 = y(x);
+  Eigen::MatrixXd J(y0.size(), x.size());
+  for (Eigen::Index i = 0; i < x.size(); ++i) {
+    Eigen::VectorXd xp = x, xm = x;
+    xp(i) += step;
+    xm(i) -= step;
+    J.col(i) = (y(xp) - y(xm)) / (2 * step);
+  }
+  return J * P * J.transpose();
+}
+
 }  // namespace srslam

@@ -60,6 +60,7 @@
 #include "local/submap_builder.hpp"
 #include "tests/builder_runs.hpp"
 #include "tests/joining_scenes.hpp"
+#include "tests/numeric_support.hpp"
 
 namespace srslam {
 namespace {
@@ -134,20 +135,12 @@ PoseAndMap reanchored_single_estimate(const Filter& filter, const Eigen::Matrix3
     return v;
   };
   const Eigen::VectorXd y0 = y(st.x);
-  Eigen::MatrixXd J(y0.size(), st.x.size());
-  for (Eigen::Index i = 0; i < st.x.size(); ++i) {
-    constexpr double h = 1e-6;
-    Eigen::VectorXd xp = st.x, xm = st.x;
-    xp(i) += h;
-    xm(i) -= h;
-    J.col(i) = (y(xp) - y(xm)) / (2 * h);
-  }
   out.end_camera = SE3(R_hat, y0.head<3>());
   for (std::size_t q = 0; q < features.size(); ++q) {
     out.landmarks[features[q].first] = y0.segment<3>(6 + 3 * static_cast<Eigen::Index>(q));
     out.column[features[q].first] = 6 + 3 * static_cast<Eigen::Index>(q);
   }
-  out.covariance = J * filter.covariance() * J.transpose();
+  out.covariance = linearised_covariance(y, st.x, filter.covariance());
   return out;
 }
 

@@ -31,6 +31,7 @@
 #include "local/measurement_model.hpp"
 #include "local/submap_builder.hpp"
 #include "tests/builder_runs.hpp"
+#include "tests/numeric_support.hpp"
 
 namespace srslam {
 namespace {
@@ -68,16 +69,9 @@ struct RelativeEstimate {
 RelativeEstimate relative_estimate(const Filter& f, const std::vector<long>& ids) {
   const FilterState& st = f.state();
   RelativeEstimate e;
-  e.mean = relative(st, st.x, ids);
-  Eigen::MatrixXd J(e.mean.size(), st.x.size());
-  for (Eigen::Index i = 0; i < st.x.size(); ++i) {
-    constexpr double h = 1e-6;
-    Eigen::VectorXd xp = st.x, xm = st.x;
-    xp(i) += h;
-    xm(i) -= h;
-    J.col(i) = (relative(st, xp, ids) - relative(st, xm, ids)) / (2 * h);
-  }
-  e.covariance = J * f.covariance() * J.transpose();
+  const auto y = [&](const Eigen::VectorXd& x) { return relative(st, x, ids); };
+  e.mean = y(st.x);
+  e.covariance = linearised_covariance(y, st.x, f.covariance());
   return e;
 }
 
