@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -10,6 +11,7 @@
 
 #include "common/error.hpp"
 #include "common/so3.hpp"
+#include "local/feature_conversion.hpp"
 #include "local/feature_initialisation.hpp"
 #include "local/measurement_model.hpp"
 #include "local/sigma_points.hpp"
@@ -74,14 +76,13 @@ void SubmapBuilder::start(long frame, double timestamp_s, const Eigen::Vector3d&
   FilterState x0 = resting_start(&P0);
   x0.x.segment<3>(kCamVel) = v;
   x0.x.segment<3>(kCamAngVel) = w;
-  open_submap(frame, -1, x0, P0, {}, Eigen::MatrixXd(), Eigen::VectorXd());
+  open_submap(frame, -1, x0, P0, {}, InheritedPrior());
   fresh_start_ = true;
   last_timestamp_s_ = timestamp_s;
 }
 
 bool SubmapBuilder::open_submap(long first_frame, long previous_id, const FilterState& x0, const Eigen::MatrixXd& P0,
-                                std::vector<long> inherited_ids, const Eigen::MatrixXd& inherited_prior,
-                                const Eigen::VectorXd& inherited_prior_mean) {
+                                std::vector<long> inherited_ids, InheritedPrior inherited_prior) {
   submap_id_ = next_id_++;
   current_ = Submap();
   current_.id = submap_id_;
@@ -89,8 +90,7 @@ bool SubmapBuilder::open_submap(long first_frame, long previous_id, const Filter
   current_.first_frame = first_frame;
   current_.last_frame = first_frame - 1;
   inherited_ids_ = std::move(inherited_ids);
-  inherited_prior_ = inherited_prior;
-  inherited_prior_mean_ = inherited_prior_mean;
+  inherited_prior_ = std::move(inherited_prior);
   start_velocity_in_state_ = false;
   for (const MapEntry& e : x0.layout.entries) start_velocity_in_state_ = start_velocity_in_state_ || is_start_velocity(e.id);
   filter_ = make_filter(options_.filter, camera_, options_.filter_options);
@@ -199,15 +199,16 @@ std::vector<Submap> SubmapBuilder::take_closed() {
   return out;
 }
 
-std::unique_ptr<Filter> SubmapBuilder::export_copy(bool lost, SubmapCloseDiagnostics* diag) const {
+std::unique_ptr<Filter> SubmapBuilder::export_copy(bool lost, SubmapCloseDiagnostics* diag,
+                                                   bool keep_inherited_inverse_depth) const {
   // The export works on a copy: every inverse-depth feature that can be converted becomes XYZ,
   // the rest are marginalised (deleted), so the record holds points only.
   std::unique_ptr<Filter> post = filter_->clone();
   // A feature started in the closing frame has nothing in this submap but its initialisation
   // (the first pixel and the depth prior), which says nothing about the rest of the state. When
-  // it is handed off, the next submap carries that initialisation as its prior (not subtracted:
-  // an inherited inverse-depth entry), so this export leaves it out (marginalises it), or the
-  // join would count it twice.
+  // it is handed off, the next submap carries that initialisation as its prior, which its export
+  // keeps (this one did not export the feature), so this export leaves it out (marginalises it),
+  // or the join would count it twice.
   if (!lost && options_.handoff_features_started_at_close) {
     std::vector<long> started;
     for (const long id : started_last_frame_)
@@ -215,10 +216,21 @@ std::unique_ptr<Filter> SubmapBuilder::export_copy(bool lost, SubmapCloseDiagnos
         if (e.id == id) started.push_back(id);
     if (!started.empty()) post->delete_features(started);
   }
+  std::set<long> kept;
+  if (keep_inherited_inverse_depth)
+    for (const InheritedPrior::Entry& p : inherited_prior_.features)
+      if (p.inverse_depth) kept.insert(p.id);
   std::vector<long> id_entries;
-  for (const MapEntry& e : post->state().layout.entries)
-    if (e.kind == MapEntryKind::inverse_depth) id_entries.push_back(e.id);
   std::vector<long> unconvertible;
+  for (const MapEntry& e : post->state().layout.entries) {
+    if (e.kind != MapEntryKind::inverse_depth) continue;
+    if (!kept.count(e.id)) {
+      id_entries.push_back(e.id);
+    } else {
+      const double rho = post->state().x(e.offset + 2);
+      if (!(rho > 0.0) || !std::isfinite(rho)) unconvertible.push_back(e.id);
+    }
+  }
   for (long id : id_entries) {
     FeatureStatus st = post->convert_to_xyz(id, false);
     if (!st.ok) st = post->convert_to_xyz(id, true);
@@ -251,14 +263,15 @@ void SubmapBuilder::close_submap(bool lost) {
   }
   SubmapCloseDiagnostics scratch;
   SubmapCloseDiagnostics& diag = options_.record_close_diagnostics ? close_diagnostics_[s.id] : scratch;
-  const std::unique_ptr<Filter> post = export_copy(lost, &diag);
+  const std::unique_ptr<Filter> post = export_copy(lost, &diag, options_.subtract_inverse_depth_handoff_prior);
   std::vector<long> ids;
   const std::set<long> inherited(inherited_ids_.begin(), inherited_ids_.end());
   for (const MapEntry& e : post->state().layout.entries) {
     if (!is_feature(e.id)) continue;
     SubmapFeature f;
     f.id = e.id;
-    f.position_base = post->state().x.segment<3>(e.offset);
+    f.position_base = e.kind == MapEntryKind::xyz ? Eigen::Vector3d(post->state().x.segment<3>(e.offset))
+                                                  : inverse_depth_to_xyz(post->state().x.segment<6>(e.offset));
     f.inherited = inherited.count(e.id) > 0;
     s.features.push_back(f);
     ids.push_back(e.id);
@@ -297,7 +310,7 @@ void SubmapBuilder::close_submap(bool lost) {
   closed_.push_back(std::move(s));
   // The next submap starts from the record, not from x0 and P0, so that a run resumed from the
   // file (resume_after) starts from the same bits.
-  if (!open_from_handoff(closed_.back().handoff, next_first, prev)) {
+  if (!open_from_handoff(closed_.back().handoff, next_first, prev, ids)) {
     // The hand-off covariance was refused (numerically indefinite): an event, not a crash.
     ++handoff_failures_;
     closed_.back().closed_by_lost_track = true;
@@ -325,38 +338,41 @@ void SubmapBuilder::stamp_run_counters(Submap* s) const {
   s->run_counters.null_directions_dropped = null_dropped_total_;
 }
 
-bool SubmapBuilder::open_from_handoff(const SubmapHandoff& h, long first_frame, long previous_id) {
+bool SubmapBuilder::open_from_handoff(const SubmapHandoff& h, long first_frame, long previous_id,
+                                     const std::vector<long>& previous_export_ids) {
   const Eigen::Index n = h.mean.size();
   if (h.entry_ids.size() != h.entry_kinds.size() || h.sqrt_covariance.rows() != n || h.sqrt_covariance.cols() != n)
     return false;
   FilterState x0;
   x0.x = h.mean;
   x0.R_E = h.rotation_reference;
+  const std::set<long> exported(previous_export_ids.begin(), previous_export_ids.end());
   std::vector<long> inherited;
-  std::vector<Eigen::Index> xyz_rows;
+  InheritedPrior prior;
+  std::vector<Eigen::Index> prior_rows;  // state rows of the prior, in its order
   for (size_t k = 0; k < h.entry_ids.size(); ++k) {
     MapEntry e;
     e.id = h.entry_ids[k];
     e.kind = h.entry_kinds[k] == 0 ? MapEntryKind::xyz : MapEntryKind::inverse_depth;
     e.offset = x0.layout.map_dim();
     x0.layout.entries.push_back(e);
-    // The prior whose information the export subtracts: the inherited XYZ points only (an
-    // inherited inverse-depth point's prior is in other coordinates than its exported XYZ form,
-    // so it is not subtracted: a small double count on those points, said in the header).
-    if (e.kind == MapEntryKind::xyz) {
-      inherited.push_back(e.id);
-      for (Eigen::Index a = 0; a < 3; ++a) xyz_rows.push_back(e.offset + a);
-    }
+    inherited.push_back(e.id);
+    const bool inverse_depth = e.kind == MapEntryKind::inverse_depth;
+    if (!exported.count(e.id) || (inverse_depth && !options_.subtract_inverse_depth_handoff_prior)) continue;
+    prior.features.push_back({e.id, inverse_depth, static_cast<Eigen::Index>(prior_rows.size())});
+    for (Eigen::Index a = 0; a < (inverse_depth ? 6 : 3); ++a) prior_rows.push_back(e.offset + a);
   }
   if (x0.layout.state_dim() != n) return false;
   const Eigen::MatrixXd P = h.sqrt_covariance.transpose() * h.sqrt_covariance;
-  const auto rows_of = [](const Eigen::VectorXd& x, const std::vector<Eigen::Index>& rows) {
-    Eigen::VectorXd out(static_cast<Eigen::Index>(rows.size()));
-    for (size_t a = 0; a < rows.size(); ++a) out(static_cast<Eigen::Index>(a)) = x(rows[a]);
-    return out;
+  const auto finish_prior = [&](const Eigen::VectorXd& x, const Eigen::MatrixXd& cov) {
+    prior.covariance = select(cov, prior_rows);
+    prior.mean.resize(static_cast<Eigen::Index>(prior_rows.size()));
+    for (size_t a = 0; a < prior_rows.size(); ++a) prior.mean(static_cast<Eigen::Index>(a)) = x(prior_rows[a]);
   };
-  if (!options_.export_handoff_velocity)
-    return open_submap(first_frame, previous_id, x0, P, inherited, select(P, xyz_rows), rows_of(x0.x, xyz_rows));
+  if (!options_.export_handoff_velocity) {
+    finish_prior(x0.x, P);
+    return open_submap(first_frame, previous_id, x0, P, inherited, std::move(prior));
+  }
   // The start velocity's copy goes in after the inherited features: x' = A·x, P' = A·P·Aᵀ, its
   // two entries exact copies of the camera's v and ω (so P' is semidefinite, like the pose
   // rows that are exactly zero).
@@ -374,10 +390,11 @@ bool SubmapBuilder::open_from_handoff(const SubmapHandoff& h, long first_frame, 
   }
   x0.x = A * h.mean;
   const Eigen::MatrixXd P0 = A * P * A.transpose();
-  // The prior whose information the export subtracts: everything inherited in the coordinates
-  // the export uses, [inherited XYZ points | v_s ω_s].
-  for (Eigen::Index a = 0; a < 6; ++a) xyz_rows.push_back(m + a);
-  return open_submap(first_frame, previous_id, x0, P0, inherited, select(P0, xyz_rows), rows_of(x0.x, xyz_rows));
+  // The feature rows are below m, so A leaves them where they were.
+  prior.start_velocity_row = static_cast<Eigen::Index>(prior_rows.size());
+  for (Eigen::Index a = 0; a < 6; ++a) prior_rows.push_back(m + a);
+  finish_prior(x0.x, P0);
+  return open_submap(first_frame, previous_id, x0, P0, inherited, std::move(prior));
 }
 
 void SubmapBuilder::resume_after(const Submap& last) {
@@ -391,12 +408,14 @@ void SubmapBuilder::resume_after(const Submap& last) {
   const long first = last.last_frame + 1;
   last_timestamp_s_ = last.frame_timestamps_s.empty() ? 0.0 : last.frame_timestamps_s.back();
   fresh_start_ = false;
-  if (!last.closed_by_lost_track && open_from_handoff(last.handoff, first, last.id)) return;
+  std::vector<long> exported;
+  for (const SubmapFeature& f : last.features) exported.push_back(f.id);
+  if (!last.closed_by_lost_track && open_from_handoff(last.handoff, first, last.id, exported)) return;
   // Closed by a lost track (or its hand-off was refused, which the record also marks as lost):
   // the next submap started afresh, at rest.
   Eigen::MatrixXd P0;
   const FilterState x0 = resting_start(&P0);
-  open_submap(first, -1, x0, P0, {}, Eigen::MatrixXd(), Eigen::VectorXd());
+  open_submap(first, -1, x0, P0, {}, InheritedPrior());
   fresh_start_ = true;
 }
 
@@ -414,7 +433,7 @@ void SubmapBuilder::start_afresh(long first_frame) {
   // A lost track starts again at the next frame: no link, nothing inherited, the camera at rest.
   Eigen::MatrixXd P0;
   const FilterState x0 = resting_start(&P0);
-  open_submap(first_frame, -1, x0, P0, {}, Eigen::MatrixXd(), Eigen::VectorXd());
+  open_submap(first_frame, -1, x0, P0, {}, InheritedPrior());
   fresh_start_ = true;
   Submap& last = closed_.back();
   last.handoff = SubmapHandoff();
@@ -517,66 +536,138 @@ Eigen::MatrixXd SubmapBuilder::export_sqrt_information(const Filter& post, const
                                                        long* dropped, Eigen::VectorXd* offset) const {
   const FilterState& st = post.state();
   const std::map<long, size_t> index = entry_index(st.layout);
-  std::vector<Eigen::Index> cols;
-  for (long id : ids)
+  // The filter's columns (a feature's 3, or 6 for an inherited inverse-depth feature kept for
+  // the subtraction; the camera's; the start velocity's) and, beside them, where each feature
+  // starts in the export's columns (3 per feature).
+  std::vector<Eigen::Index> cols, first_col;
+  for (long id : ids) {
+    first_col.push_back(static_cast<Eigen::Index>(cols.size()));
     for (Eigen::Index c : columns_of(st.layout.entries[index.at(id)])) cols.push_back(c);
+  }
+  const Eigen::Index feature_cols = static_cast<Eigen::Index>(cols.size());
   const Eigen::Index cam = st.layout.camera_offset();
   const Eigen::Index camera_columns = options_.export_handoff_velocity ? kCameraDim : 6;
   for (Eigen::Index i = 0; i < camera_columns; ++i) cols.push_back(cam + i);  // r, δφ (v, ω) at the close
   if (start_velocity_in_state_)
     for (const long id : {kStartVelocityId, kStartAngularVelocityId})
       for (Eigen::Index c : columns_of(st.layout.entries[index.at(id)])) cols.push_back(c);
-  const Eigen::Index n = static_cast<Eigen::Index>(cols.size());
+  const Eigen::Index nf = static_cast<Eigen::Index>(cols.size());
   const Eigen::MatrixXd P = select(post.covariance(), cols);
 
   // Posterior information through the eigen-decomposition (P can be near singular).
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ep(P);
   const double pmax = ep.eigenvalues().cwiseAbs().maxCoeff();
-  Eigen::VectorXd inv = Eigen::VectorXd::Zero(n);
-  for (Eigen::Index i = 0; i < n; ++i)
+  Eigen::VectorXd inv = Eigen::VectorXd::Zero(nf);
+  for (Eigen::Index i = 0; i < nf; ++i)
     if (ep.eigenvalues()(i) > 1e-14 * pmax) inv(i) = 1.0 / ep.eigenvalues()(i);
   Eigen::MatrixXd Lambda = ep.eigenvectors() * inv.asDiagonal() * ep.eigenvectors().transpose();
 
-  // Minus the prior on what was inherited and is still present: the marginal of the hand-off
-  // prior over those features and the start velocity.
-  std::vector<Eigen::Index> pos_in_export, pos_in_prior;
-  Eigen::VectorXd g = Eigen::VectorXd::Zero(n);
-  for (size_t k = 0; k < ids.size(); ++k) {
-    const auto it = std::find(inherited_ids_.begin(), inherited_ids_.end(), ids[k]);
-    if (it == inherited_ids_.end()) continue;
-    const Eigen::Index j = static_cast<Eigen::Index>(it - inherited_ids_.begin());
-    for (int a = 0; a < 3; ++a) {
-      pos_in_export.push_back(3 * static_cast<Eigen::Index>(k) + a);
-      pos_in_prior.push_back(3 * j + a);
+  // Minus the prior on what was inherited and is still present, in the filter's columns: the
+  // marginal of the hand-off prior mapped by A (prior rows → filter columns). A is the identity
+  // on an XYZ point, an inverse-depth feature still in its six coordinates and the start
+  // velocity; for a feature handed off in inverse depth and converted during the submap it is
+  // the Jacobian of X = T_FO + m(θ, φ)/ρ at the posterior point (θ, φ, ρ from the posterior X and
+  // the prior's anchor), the only place the prior itself is linearised.
+  std::vector<Eigen::Index> filter_pos, prior_pos;  // A's rows (filter columns) and columns (prior rows)
+  std::vector<double> prior_minus_post;             // per filter_pos, μ_prior − μ_post in the filter's columns
+  std::vector<std::array<Eigen::Index, 2>> a_at;    // A's non-zeros: (row among filter_pos, column among prior_pos)
+  std::vector<double> a_value;
+  const auto add_identity = [&](Eigen::Index filter_col, Eigen::Index prior_row, double prior_minus) {
+    a_at.push_back({static_cast<Eigen::Index>(filter_pos.size()), static_cast<Eigen::Index>(prior_pos.size())});
+    a_value.push_back(1.0);
+    filter_pos.push_back(filter_col);
+    prior_pos.push_back(prior_row);
+    prior_minus_post.push_back(prior_minus);
+  };
+  const InheritedPrior& pr = inherited_prior_;
+  for (const InheritedPrior::Entry& p : pr.features) {
+    const auto it = std::find(ids.begin(), ids.end(), p.id);
+    if (it == ids.end()) continue;  // deleted in this submap: its prior marginalises with it
+    const size_t k = static_cast<size_t>(it - ids.begin());
+    const Eigen::Index f0 = first_col[k];
+    const Eigen::Index x0 = cols[static_cast<size_t>(f0)];
+    const bool still_inverse_depth = st.layout.entries[index.at(p.id)].kind == MapEntryKind::inverse_depth;
+    if (!p.inverse_depth || still_inverse_depth) {
+      for (Eigen::Index a = 0; a < (p.inverse_depth ? 6 : 3); ++a) {
+        double d = pr.mean(p.row + a) - st.x(x0 + a);
+        if (p.inverse_depth && a == 0) d = std::remainder(d, 2 * M_PI);  // azimuth
+        add_identity(f0 + a, p.row + a, d);
+      }
+      continue;
     }
-  }
-  if (start_velocity_in_state_) {
-    const Eigen::Index inherited_rows = 3 * static_cast<Eigen::Index>(inherited_ids_.size());
-    for (Eigen::Index a = 0; a < 6; ++a) {
-      pos_in_export.push_back(n - 6 + a);
-      pos_in_prior.push_back(inherited_rows + a);
+    const Vector6d prior_entry = pr.mean.segment<6>(p.row);
+    const Eigen::Vector3d X = st.x.segment<3>(x0);
+    const Eigen::Vector3d ray = X - prior_entry.tail<3>();
+    if (!(ray.norm() > 1e-9)) continue;  // the point on its anchor: no inverse-depth form of it
+    Vector6d at;
+    at.head<2>() = ray_azimuth_elevation(ray.normalized());
+    at(2) = 1.0 / ray.norm();
+    at.tail<3>() = prior_entry.tail<3>();
+    Eigen::Matrix<double, 3, 6> J;
+    inverse_depth_to_xyz(at, &J);
+    Vector6d diff = prior_entry - at;
+    diff(0) = std::remainder(diff(0), 2 * M_PI);
+    const Eigen::Vector3d dX = J * diff;
+    const Eigen::Index row0 = static_cast<Eigen::Index>(filter_pos.size()), col0 = static_cast<Eigen::Index>(prior_pos.size());
+    for (Eigen::Index a = 0; a < 3; ++a) {
+      filter_pos.push_back(f0 + a);
+      prior_minus_post.push_back(dX(a));
     }
+    for (Eigen::Index b = 0; b < 6; ++b) prior_pos.push_back(p.row + b);
+    for (Eigen::Index a = 0; a < 3; ++a)
+      for (Eigen::Index b = 0; b < 6; ++b) {
+        a_at.push_back({row0 + a, col0 + b});
+        a_value.push_back(J(a, b));
+      }
   }
-  if (!pos_in_prior.empty()) {
-    const Eigen::MatrixXd P0 = select(inherited_prior_, pos_in_prior);
+  if (start_velocity_in_state_ && pr.start_velocity_row >= 0)
+    for (Eigen::Index a = 0; a < 6; ++a)
+      add_identity(nf - 6 + a, pr.start_velocity_row + a, pr.mean(pr.start_velocity_row + a) - st.x(cols[static_cast<size_t>(nf - 6 + a)]));
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(nf);
+  if (!prior_pos.empty()) {
+    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(filter_pos.size()), static_cast<Eigen::Index>(prior_pos.size()));
+    for (size_t e = 0; e < a_at.size(); ++e) A(a_at[e][0], a_at[e][1]) = a_value[e];
+    const Eigen::MatrixXd P0 = A * select(pr.covariance, prior_pos) * A.transpose();
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e0(P0);
     const double m0 = e0.eigenvalues().cwiseAbs().maxCoeff();
     Eigen::VectorXd inv0 = Eigen::VectorXd::Zero(P0.rows());
     for (Eigen::Index i = 0; i < P0.rows(); ++i)
       if (e0.eigenvalues()(i) > 1e-14 * m0) inv0(i) = 1.0 / e0.eigenvalues()(i);
     const Eigen::MatrixXd L0 = e0.eigenvectors() * inv0.asDiagonal() * e0.eigenvectors().transpose();
-    for (size_t a = 0; a < pos_in_export.size(); ++a)
-      for (size_t b = 0; b < pos_in_export.size(); ++b)
-        Lambda(pos_in_export[a], pos_in_export[b]) -= L0(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b));
+    for (size_t a = 0; a < filter_pos.size(); ++a)
+      for (size_t b = 0; b < filter_pos.size(); ++b)
+        Lambda(filter_pos[a], filter_pos[b]) -= L0(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b));
     // The likelihood's mean is not the posterior's: Λ_lik·μ_lik = Λ_post·μ_post − Λ_prior·μ_prior,
     // so in the export's error coordinates (about μ_post) μ_lik − μ_post = −Λ_lik⁺·g with
     // g = Λ_prior·(μ_prior − μ_post) on the inherited rows. Left out, the joined problem pulls the
     // shared block back towards the prior's mean a second time.
-    Eigen::VectorXd d(static_cast<Eigen::Index>(pos_in_prior.size()));
-    for (size_t a = 0; a < pos_in_prior.size(); ++a)
-      d(static_cast<Eigen::Index>(a)) = inherited_prior_mean_(pos_in_prior[a]) - st.x(cols[static_cast<size_t>(pos_in_export[a])]);
+    const Eigen::VectorXd d = Eigen::Map<const Eigen::VectorXd>(prior_minus_post.data(), static_cast<Eigen::Index>(prior_minus_post.size()));
     const Eigen::VectorXd Ld = L0 * d;
-    for (size_t a = 0; a < pos_in_export.size(); ++a) g(pos_in_export[a]) = Ld(static_cast<Eigen::Index>(a));
+    for (size_t a = 0; a < filter_pos.size(); ++a) g(filter_pos[a]) = Ld(static_cast<Eigen::Index>(a));
+  }
+
+  // From the filter's columns to the export's, δu = T·δy: the identity but for a feature kept in
+  // inverse depth, whose six coordinates become its point X. What is left after the subtraction
+  // is the likelihood of this submap's own measurements, a function of X alone, so the map holds
+  // the anchor at its value, δ(θ, φ, ρ) = (∂X/∂(θ, φ, ρ))⁻¹·δX, linearised at the posterior.
+  const Eigen::Index n = nf - (feature_cols - 3 * static_cast<Eigen::Index>(ids.size()));
+  if (n != nf) {
+    Eigen::MatrixXd T = Eigen::MatrixXd::Zero(nf, n);
+    for (size_t k = 0; k < ids.size(); ++k) {
+      const Eigen::Index f0 = first_col[k], y0 = 3 * static_cast<Eigen::Index>(k);
+      const MapEntry& e = st.layout.entries[index.at(ids[k])];
+      if (e.kind == MapEntryKind::xyz) {
+        T.block<3, 3>(f0, y0).setIdentity();
+        continue;
+      }
+      Eigen::Matrix<double, 3, 6> J;
+      inverse_depth_to_xyz(st.x.segment<6>(e.offset), &J);
+      // Pseudo-inverse: at the poles of the ray's parametrisation ∂X/∂(θ, φ, ρ) is singular.
+      T.block<3, 3>(f0, y0) = Eigen::Matrix3d(J.leftCols<3>()).completeOrthogonalDecomposition().pseudoInverse();
+    }
+    T.bottomRightCorner(nf - feature_cols, n - 3 * static_cast<Eigen::Index>(ids.size())).setIdentity();
+    Lambda = T.transpose() * Lambda * T;
+    g = T.transpose() * g;
   }
 
   // Rank-revealing square root: R = D^½ Vᵀ over the kept directions, then QR to upper form.

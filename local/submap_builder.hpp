@@ -16,27 +16,34 @@
 // information its own measurements added: Λ_lik = Λ_post − Λ_prior over
 //   [features (XYZ) | end pose (r, δφ) | end velocity (v, ω) | start velocity (v_s, ω_s)],
 // Λ_post the posterior information of that vector and Λ_prior the information the submap was
-// given at its start on what it inherited: the XYZ features still present at the close and the
-// start velocity (the marginal of the hand-off prior over them). The start velocity is no longer
-// in the camera block at the close (the motion model moved it on), so an inherited submap keeps
-// a copy of it in the state: two static XYZ-shaped entries with negative ids, exact copies of
-// v and ω at the start, which the tracker never measures (local/tracker.cpp) and map entries
-// never move; the filter then carries their correlation with everything to the close. The
-// global layer makes "end velocity of i = start velocity of i + 1" one variable
-// (global/submap_joining.hpp). A submap that inherited nothing (the first, or after a lost
-// track) keeps its start prior in the export: it is nobody else's information. Λ_lik is only
-// semidefinite, and prior and posterior are linearised at different points, so its symmetric
-// eigen-decomposition keeps the directions above a relative threshold and counts the rest.
-// Still not subtracted: the prior of an inherited inverse-depth feature (in other coordinates
-// than its exported XYZ form; a double count on those points), and that of an inherited
-// feature deleted before the close. A feature started in the closing frame is the exception
-// that is right: the closing export leaves it out (it holds only its initialisation), so its
-// inherited prior is its only copy. The double count is small only while few inverse-depth
-// features are handed off: with the map manager's conversion threshold at 1e-6 (every feature
-// inverse depth until the export; 11 handed off that way) the joining test measured 0.50 σ
-// and e^0.88 against the single filter, instead of 0.27 σ and e^0.43 (0.5 px, before the
-// closing-frame fix; tests/test_joining_matches_single_filter.cpp; the threshold also changes
-// the run's own conversions, so not all of that is the double count).
+// given at its start on what it inherited: the features that the previous submap exported and
+// that are still present at the close, and the start velocity (the marginal of the hand-off
+// prior over them). The start velocity is no longer in the camera block at the close (the
+// motion model moved it on), so an inherited submap keeps a copy of it in the state: two static
+// XYZ-shaped entries with negative ids, exact copies of v and ω at the start, which the tracker
+// never measures (local/tracker.cpp) and map entries never move; the filter then carries their
+// correlation with everything to the close. The global layer makes "end velocity of i = start
+// velocity of i + 1" one variable (global/submap_joining.hpp). A submap that inherited nothing
+// (the first, or after a lost track) keeps its start prior in the export: it is nobody else's
+// information. Nor is the prior of an inherited feature that the previous export left out (one
+// started in its closing frame, or one it could not convert): no export holds it yet.
+//
+// Features handed off in inverse depth. Their prior is in six coordinates (θ, φ, ρ, anchor),
+// the export's in three (X). One still inverse depth at the close stays so in the export's copy
+// of the filter: the subtraction is made there, between two Gaussians of the filter in the same
+// coordinates, and only its result, the likelihood of this submap's pixels (a function of X
+// alone, so flat along the three directions that keep X), is mapped to X, linearised at the
+// posterior with the anchor held. One the map manager converted during the submap has its prior
+// pushed into X by the Jacobian at the posterior point, J·P·Jᵀ (the anchor's uncertainty
+// included). Subtracting after a push-forward instead, for a feature whose depth is still mostly
+// its prior's, was worse than not subtracting at all (session 6); mapping the difference is the
+// measured fix (session 7, tests/test_joining_matches_single_filter.cpp: with every inherited
+// feature in inverse depth, 0.53 σ and e^0.61 from the oracle without the subtraction, 0.057 σ
+// and e^0.29 with it).
+//
+// Λ_lik is only semidefinite, and prior and posterior are linearised at different points, so
+// its symmetric eigen-decomposition keeps the directions above a relative threshold and counts
+// the rest. The prior of an inherited feature deleted before the close marginalises with it.
 #include <Eigen/Core>
 #include <functional>
 #include <map>
@@ -76,6 +83,14 @@ struct SubmapBuilderOptions {
   // 4.3 % from its start with no loop closed (0.57 % and 2 loops without), the rendered loop's
   // loop not closed, the synthetic fault run's ATE 0.159 m against 0.049 m clean.
   bool handoff_features_started_at_close = false;
+  // Subtract the hand-off prior of the features inherited in inverse depth too (XYZ points and
+  // the start velocity always are). A feature still inverse depth at the close is subtracted in
+  // its own six coordinates, where prior and posterior are the filter's Gaussians, and only the
+  // difference (the likelihood, a function of the point X alone) is mapped to X, linearised at
+  // the posterior; one converted to XYZ during the submap has its prior pushed into X,
+  // linearised at the posterior point. false: the prior stays in the export (counted twice by
+  // the join), as before session 7; kept for tests/test_joining_matches_single_filter.cpp.
+  bool subtract_inverse_depth_handoff_prior = true;
   // Keep a SubmapCloseDiagnostics per closed submap (close_diagnostics()); for tests.
   bool record_close_diagnostics = false;
 };
@@ -149,8 +164,12 @@ class SubmapBuilder {
   static constexpr long kOldCameraPositionId = -3, kOldCameraRotationId = -4;
   // The current filter as the export sees it at a close: every inverse-depth feature converted to
   // XYZ (deleted where it cannot be), the features started in this frame left out when they are
-  // handed off (and the track not lost). Records the conversions in *diag if given.
-  std::unique_ptr<Filter> export_copy(bool lost, SubmapCloseDiagnostics* diag = nullptr) const;
+  // handed off (and the track not lost). With keep_inherited_inverse_depth, the inherited
+  // inverse-depth features whose prior the export subtracts stay as they are (deleted only when
+  // they have no point, ρ ≤ 0): the subtraction is exact in the coordinates the prior is in.
+  // Records the conversions in *diag if given.
+  std::unique_ptr<Filter> export_copy(bool lost, SubmapCloseDiagnostics* diag = nullptr,
+                                      bool keep_inherited_inverse_depth = false) const;
   const Eigen::Matrix3d& reanchor_rotation_reference() const { return reanchor_rotation_reference_; }
 
   // Closes the current submap now (end of the run).
@@ -182,9 +201,24 @@ class SubmapBuilder {
   using TrackStep = std::function<TrackerFrameReport(Tracker&)>;
   BuilderFrameReport step(long frame, double timestamp_s, const TrackStep& track, const CandidateFunction& candidates);
   // false when the filter refuses the start covariance (then nothing changed but the id).
+  // The hand-off prior the export subtracts (export_sqrt_information): the inherited features
+  // that the previous submap exported, each in the form it was handed off in (3 rows for XYZ,
+  // 6 for inverse depth), then the start velocity [v_s ω_s] when the state holds its copy. A
+  // feature the previous export left out (started in its closing frame, or unconvertible) is
+  // counted by no export yet, so its prior stays in this one.
+  struct InheritedPrior {
+    struct Entry {
+      long id;
+      bool inverse_depth;
+      Eigen::Index row;  // its first row in covariance and mean
+    };
+    std::vector<Entry> features;
+    Eigen::Index start_velocity_row = -1;  // -1: no start velocity in the prior
+    Eigen::MatrixXd covariance;
+    Eigen::VectorXd mean;
+  };
   bool open_submap(long first_frame, long previous_id, const FilterState& x0, const Eigen::MatrixXd& P0,
-                   std::vector<long> inherited_ids, const Eigen::MatrixXd& inherited_prior,
-                   const Eigen::VectorXd& inherited_prior_mean);
+                   std::vector<long> inherited_ids, InheritedPrior inherited_prior);
   FilterState resting_start(Eigen::MatrixXd* P0) const;
   void start_afresh(long first_frame);
   void close_submap(bool lost);
@@ -195,8 +229,10 @@ class SubmapBuilder {
   // With keep_camera_pose, the camera pose before the change of frame follows as two entries
   // (see reanchor_at_camera()).
   void hand_off(const std::vector<long>& visible, bool keep_camera_pose, FilterState* x0, Eigen::MatrixXd* P0) const;
-  // Opens the next submap from a recorded hand-off; false if the filter refuses it.
-  bool open_from_handoff(const SubmapHandoff& handoff, long first_frame, long previous_id);
+  // Opens the next submap from a recorded hand-off, previous_export_ids the features the closing
+  // submap exported; false if the filter refuses it.
+  bool open_from_handoff(const SubmapHandoff& handoff, long first_frame, long previous_id,
+                         const std::vector<long>& previous_export_ids);
   void stamp_run_counters(Submap* s) const;
 
   const PinholeRadTanCamera& camera_;
@@ -207,11 +243,8 @@ class SubmapBuilder {
 
   long submap_id_ = -1, next_id_ = 0;
   Submap current_;
-  std::vector<long> inherited_ids_;
-  // Covariance at the start of what was inherited: the XYZ features (3 each, inherited_ids_
-  // order), then the start velocity [v_s ω_s] when start_velocity_in_state_.
-  Eigen::MatrixXd inherited_prior_;
-  Eigen::VectorXd inherited_prior_mean_;  // its mean, same rows
+  std::vector<long> inherited_ids_;  // every feature of the hand-off
+  InheritedPrior inherited_prior_;
   Eigen::Matrix3d reanchor_rotation_reference_ = Eigen::Matrix3d::Identity();
   bool start_velocity_in_state_ = false;  // the state holds the start velocity's copy (an inherited start)
   std::vector<long> last_matched_;  // what the hand-off inherits (see step())

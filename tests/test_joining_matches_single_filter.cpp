@@ -330,7 +330,13 @@ struct NoiseLevelResult {
   std::array<long, 2> submap_rows{};
 };
 
-NoiseLevelResult at_noise(double sigma_px) {
+// What a run may change from the defaults of at_noise().
+struct RunVariant {
+  double linearity_threshold = -1;  // < 0: kConversionThresholdPerPixel × the noise
+  bool subtract_inverse_depth_handoff_prior = true;
+};
+
+NoiseLevelResult at_noise(double sigma_px, const RunVariant& variant = RunVariant()) {
   SyntheticOptions so;
   so.frames = kSceneFrames;
   so.seed = kSeed;
@@ -340,7 +346,9 @@ NoiseLevelResult at_noise(double sigma_px) {
   o.handoff_features_started_at_close = true;  // the hand-off this test found (see the guard below)
   o.filter_options.sigma_pixel_px = sigma_px;
   o.record_close_diagnostics = true;
-  o.tracker.map.linearity_threshold = kConversionThresholdPerPixel * sigma_px;
+  o.tracker.map.linearity_threshold =
+      variant.linearity_threshold < 0 ? kConversionThresholdPerPixel * sigma_px : variant.linearity_threshold;
+  o.subtract_inverse_depth_handoff_prior = variant.subtract_inverse_depth_handoff_prior;
 
   // The bounded run's first two submaps are what a run over [0, K) gives, K the frame after
   // the second close (the run is causal), so that is the single filter's span.
@@ -475,11 +483,6 @@ TEST(JoiningMatchesSingleFilter, AgreesAsMeasuredAtTheRunsNoise) {
 // submaps no longer agree with one another: joined χ² 55 + 50 and 121 + 82 (the join moves
 // inherited points by χ² 20–38 each from the first submap's estimate, against about 1 at 0.5
 // px). With the threshold scaled, that scene gives 0.118 σ, e^0.20 and χ² 15 + 27.
-// Not covered: the prior of a feature handed off in inverse depth is not subtracted (header of
-// local/submap_builder.hpp). At 0.1 px with the scaled threshold every inherited feature is still
-// inverse depth at the close (15) and the join is 0.53 σ, e^0.61 from the oracle; leaving those
-// features out of the closing export instead was worse (1.18 σ, e^8.9: it loses their
-// correlation with the base).
 TEST(JoiningMatchesSingleFilter, DifferenceShrinksWithTheNoise) {
   std::vector<NoiseLevelResult> r;
   for (const double sigma : {0.5, 0.25}) r.push_back(at_noise(sigma));
@@ -492,6 +495,40 @@ TEST(JoiningMatchesSingleFilter, DifferenceShrinksWithTheNoise) {
     expect_same_scene(r[0], r[k]);
     EXPECT_LT(r[k].agreement.estimate_sigmas, 0.7 * r[k - 1].agreement.estimate_sigmas);
     EXPECT_LT(r[k].agreement.covariance_log_ratio, 0.7 * r[k - 1].agreement.covariance_log_ratio);
+  }
+}
+
+// The hand-off prior of a feature inherited in inverse depth is subtracted once (header of
+// local/submap_builder.hpp). At 0.1 px with the scaled threshold the first submap closes after
+// frame 92 with every one of its 15 hand-off features still inverse depth, so without the
+// subtraction the join counts all their priors twice. Measured (session 7) against the oracle:
+// without it 0.53 σ (end camera 0.50 σ), e^0.61 (end camera e^0.60); with it 0.057 σ, e^0.29
+// (end camera e^0.093). With the threshold at 1e-6 (nothing converted during the run, every
+// feature's depth mostly its prior's) at 0.5 px: 0.42 σ, e^0.61 without, 0.16 σ, e^0.19 with
+// (the session-6 attempt, subtracting after pushing the prior into X, gave 0.60 σ, e^1.48).
+TEST(JoiningMatchesSingleFilter, InverseDepthHandOffPriorCountedOnce) {
+  struct Case {
+    double sigma_px;
+    RunVariant variant;
+  };
+  RunVariant nothing_converted;
+  nothing_converted.linearity_threshold = 1e-6;
+  for (const Case& c : {Case{0.1, RunVariant()}, Case{0.5, nothing_converted}}) {
+    SCOPED_TRACE(c.sigma_px);
+    RunVariant without = c.variant;
+    without.subtract_inverse_depth_handoff_prior = false;
+    const NoiseLevelResult a = at_noise(c.sigma_px, c.variant);
+    const NoiseLevelResult b = at_noise(c.sigma_px, without);
+    ASSERT_GT(a.agreement.landmarks, 12);  // 16 at 1e-6: those still inverse depth at the first close are left out
+    EXPECT_TRUE(a.same_decisions);
+    expect_same_scene(a, b);
+    EXPECT_EQ(a.inverse_depth_at_handoff, 15);  // every hand-off feature
+    EXPECT_LT(a.agreement.estimate_sigmas, 0.25);
+    EXPECT_LT(a.agreement.covariance_log_ratio, 0.4);
+    EXPECT_LT(a.agreement.pose_covariance_log_ratio, 0.15);
+    // And the double count it removes is what the oracle sees.
+    EXPECT_LT(a.agreement.estimate_sigmas, 0.5 * b.agreement.estimate_sigmas);
+    EXPECT_LT(a.agreement.covariance_log_ratio, 0.7 * b.agreement.covariance_log_ratio);
   }
 }
 

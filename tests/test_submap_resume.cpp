@@ -1,7 +1,8 @@
 // Resuming the local layer from a submap file (srslam run --resume): a builder that continues
 // from the record of its last closed submap, read back from its bytes, closes every later
 // submap with exactly the bytes of the run that was never interrupted. Checked after a bound
-// close, after a close by a lost track (blank frames), and after the first submap.
+// close, after a close by a lost track (blank frames), and after the first submap, with and
+// without the closing frame's new features handed off.
 #include <gtest/gtest.h>
 
 #include <set>
@@ -49,7 +50,7 @@ void start(SubmapBuilder& b, const Dataset& data) {
   b.start(0, g0.timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), known);
 }
 
-TEST(SubmapResume, ContinuingFromAReadBackRecordGivesTheSameBytes) {
+void expect_resumed_runs_give_the_same_bytes(bool handoff_features_started_at_close) {
   SyntheticOptions so;
   so.frames = 900;
   so.seed = 5;
@@ -61,6 +62,7 @@ TEST(SubmapResume, ContinuingFromAReadBackRecordGivesTheSameBytes) {
   SubmapBuilderOptions o;
   o.max_features = 30;
   o.filter_options.sigma_pixel_px = 0.5;
+  o.handoff_features_started_at_close = handoff_features_started_at_close;
   const long frames = static_cast<long>(data.groundtruth.size());
 
   SubmapBuilder whole(camera, o);
@@ -69,6 +71,17 @@ TEST(SubmapResume, ContinuingFromAReadBackRecordGivesTheSameBytes) {
   whole.finish();
   for (Submap& s : whole.take_closed()) all.push_back(std::move(s));
   ASSERT_GE(all.size(), 5u);
+  // Hand-off features the closing export left out: the next export keeps their prior, which a
+  // resumed builder can only know from the record.
+  long handed_off_not_exported = 0;
+  for (const Submap& s : all) {
+    std::set<long> exported;
+    for (const SubmapFeature& f : s.features) exported.insert(f.id);
+    for (const long id : s.handoff.entry_ids) handed_off_not_exported += id >= 0 && !exported.count(id);
+  }
+  if (handoff_features_started_at_close) {
+    EXPECT_GT(handed_off_not_exported, 0);
+  }
 
   std::vector<size_t> resume_points = {0, all.size() / 2};
   for (size_t k = 0; k + 1 < all.size(); ++k)
@@ -94,6 +107,11 @@ TEST(SubmapResume, ContinuingFromAReadBackRecordGivesTheSameBytes) {
   EXPECT_GE(all.back().run_counters.frames_tracked, frames - static_cast<long>(blank.size()) - 12);
   EXPECT_EQ(all.back().run_counters.max_state_dim, whole.max_state_dim());
 }
+
+TEST(SubmapResume, ContinuingFromAReadBackRecordGivesTheSameBytes) { expect_resumed_runs_give_the_same_bytes(false); }
+
+// With the features started in the closing frame handed off (and left out of that export).
+TEST(SubmapResume, SameBytesWhenTheClosingFrameIsHandedOff) { expect_resumed_runs_give_the_same_bytes(true); }
 
 }  // namespace
 }  // namespace srslam
