@@ -48,8 +48,13 @@ void open_settings_storage(cv::FileStorage& storage, const std::string& path, co
     throw InputError(path + ": " + what + " looks like XML, which is not read; write it as YAML or JSON");
   if (text.compare(0, 1, "%") == 0 && !well_formed_yaml_directive(text.substr(0, text.find('\n'))))
     throw InputError(path + ": " + what + ": the first line is not a YAML directive like '%YAML:1.0'");
+  const bool json = first != std::string::npos && text[first] == '{';
+  // OpenCV reads YAML from memory only after its directive, and otherwise says no more than
+  // "Unsupported file storage format".
+  if (!json && text.compare(0, 5, "%YAML") != 0)
+    throw InputError(path + ": " + what + ": the first line must be the YAML directive '%YAML:1.0' (or the file JSON)");
   int format = cv::FileStorage::FORMAT_YAML;
-  if (first != std::string::npos && text[first] == '{') {
+  if (json) {
     // OpenCV takes JSON only when '{' is the very first byte and the format is left to it.
     text.erase(0, first);
     format = cv::FileStorage::FORMAT_AUTO;

@@ -69,6 +69,18 @@ TEST_F(SettingsStorage, YamlAndJsonParse) {
   EXPECT_EQ(static_cast<double>(json["fx"]), 7.25);
 }
 
+// OpenCV reads YAML from memory only after its directive: plain YAML, an empty file and a
+// comment alone each get one message saying what the first line must be.
+TEST_F(SettingsStorage, YamlWithoutItsDirectiveIsRefusedSayingWhatItNeeds) {
+  for (const std::string& bytes : {std::string("linearity_threshold: 0.1\n"), std::string(), std::string("# only a comment\n")}) {
+    SCOPED_TRACE(bytes);
+    const std::string path = write("plain.yaml", bytes);
+    const std::string m = refusal(path);
+    EXPECT_NE(m.find(path), std::string::npos);
+    EXPECT_NE(m.find("the first line must be the YAML directive '%YAML:1.0'"), std::string::npos) << m;
+  }
+}
+
 // fuzz_calibration, session 4: OpenCV's YAML parser never returned on this file.
 TEST_F(SettingsStorage, DamagedYamlDirectiveIsRefusedBeforeOpenCvLoopsOnIt) {
   const std::string path = write("loop.yaml",
