@@ -50,8 +50,9 @@ struct SubmapAppearance {
 };
 
 struct Submap {
-  // 2: run counters; 3: the hand-off velocities in the export (exports_*_velocity)
-  static constexpr uint32_t kFormatVersion = 3;
+  // 2: run counters; 3: the hand-off velocities in the export (exports_*_velocity);
+  // 4: end_pose_sqrt_information
+  static constexpr uint32_t kFormatVersion = 4;
 
   long id = 0;                   // also the id of its base
   long previous_id = -1;         // odometry link; -1 for the first one or after a lost track
@@ -93,6 +94,11 @@ struct Submap {
            (exports_start_velocity ? 6 : 0);
   }
   long null_directions_dropped = 0;  // directions removed by the rank-revealing factor
+  // The filter's own information on the end pose [δr; δφ] at the close, everything else
+  // marginalised: upper 6×6 S, SᵀS = (P_pose)⁻¹, or empty when the filter could not give one.
+  // Unlike sqrt_information nothing is subtracted, so it includes what the submap inherited.
+  // The pose graph weights odometry with it (global/edge_information.hpp says why).
+  Eigen::MatrixXd end_pose_sqrt_information;
 
   SubmapHandoff handoff;
   SubmapRunCounters run_counters;

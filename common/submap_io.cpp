@@ -209,6 +209,7 @@ void write_payload(Writer& w, const Submap& s) {
   w.matrix(s.sqrt_information);
   w.matrix(s.sqrt_information_offset);
   w.i64(s.null_directions_dropped);
+  w.matrix(s.end_pose_sqrt_information);
 
   const SubmapHandoff& h = s.handoff;
   w.matrix(h.mean);
@@ -264,6 +265,7 @@ Submap read_payload(Reader& r) {
   r.matrix("sqrt_information", s.sqrt_information);
   r.vector("sqrt_information_offset", s.sqrt_information_offset);
   s.null_directions_dropped = r.i64("null_directions_dropped");
+  r.matrix("end_pose_sqrt_information", s.end_pose_sqrt_information);
 
   SubmapHandoff& h = s.handoff;
   r.vector("handoff.mean", h.mean);

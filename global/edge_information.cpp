@@ -109,10 +109,18 @@ int robust_upper_cholesky(const Matrix7d& A, Matrix7d* S) {
 
 OdometryInformation odometry_sqrt_information(const Submap& submap, const OdometryWeighting& weighting) {
   OdometryInformation out;
-  // The record's hand-off velocities (if exported) are marginalised first: [features | pose].
-  const Matrix6d lambda_e = marginal_end_pose_information(
-      joining_factor(submap, true, false, false), static_cast<long>(submap.features.size()), weighting.relative_regularisation,
-      &out.marginalisation);
+  const Eigen::MatrixXd& S = submap.end_pose_sqrt_information;
+  Matrix6d lambda_e;
+  if (weighting.from_filter_end_pose && S.rows() == 6 && S.cols() == 6 && S.allFinite()) {
+    lambda_e = S.transpose() * S;
+    out.marginalisation.valid = true;
+    out.marginalisation.shortcut = true;
+  } else {
+    // The record's hand-off velocities (if exported) are marginalised first: [features | pose].
+    lambda_e = marginal_end_pose_information(joining_factor(submap, true, false, false),
+                                             static_cast<long>(submap.features.size()),
+                                             weighting.relative_regularisation, &out.marginalisation);
+  }
 
   Matrix7d lambda = Matrix7d::Zero();
   if (out.marginalisation.valid) {

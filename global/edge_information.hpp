@@ -45,6 +45,14 @@ struct OdometryWeighting {
   // exported either. 0.02 reads as about 2 % scale drift per submap.
   double log_scale_sigma = 0.02;
   double relative_regularisation = 1e-9;  // for a singular feature block, see above
+  // true: the end pose's information as the submap's filter has it (Submap::
+  // end_pose_sqrt_information, the inherited prior included); false: the Schur complement of
+  // the export, which has the inherited prior subtracted. The pose graph has no landmarks, so
+  // an edge from the export has lost what the submap knew through the features it was handed,
+  // whose information the export leaves to the previous submap's features, which the graph
+  // marginalises away too: that edge is weaker than the submap's own estimate (measured in
+  // README, "Submaps and the global layer"). Falls back to the export when the record has none.
+  bool from_filter_end_pose = true;
   // Used when the record's sqrt_information is unusable (wrong shape, not finite).
   double fallback_sigma_position_m = 0.1;
   double fallback_sigma_rotation_rad = 0.05;

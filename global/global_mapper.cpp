@@ -360,6 +360,7 @@ GlobalUpdate GlobalMapper::add_submap(const Submap& submap) {
   // Odometry: the edge to the next base, created now so the current pose has a node.
   OdometryWeighting weighting;
   weighting.log_scale_sigma = options_.odometry_log_scale_sigma;
+  weighting.from_filter_end_pose = options_.odometry_from_filter_end_pose;
   weighting.relative_regularisation = options_.marginalisation_regularisation;
   weighting.fallback_sigma_position_m = options_.fallback_odometry_sigma_position_m;
   weighting.fallback_sigma_rotation_rad = options_.fallback_odometry_sigma_rotation_rad;

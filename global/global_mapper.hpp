@@ -57,6 +57,7 @@ struct GlobalMapperOptions {
   // Odometry edges (see OdometryWeighting in global/edge_information.hpp).
   // The log-scale information is this configured prior, not derived from depth uncertainty.
   double odometry_log_scale_sigma = 0.02;
+  bool odometry_from_filter_end_pose = true;  // OdometryWeighting::from_filter_end_pose
   double marginalisation_regularisation = 1e-9;  // relative, for a singular feature block
   double fallback_odometry_sigma_position_m = 0.1;
   double fallback_odometry_sigma_rotation_rad = 0.05;

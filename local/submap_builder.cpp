@@ -288,6 +288,17 @@ void SubmapBuilder::close_submap(bool lost) {
     s.start_velocity.tail<3>() = ps.x.segment<3>(ps.layout.entries[index.at(kStartAngularVelocityId)].offset);
   }
   s.sqrt_information = export_sqrt_information(*post, ids, &s.null_directions_dropped, &s.sqrt_information_offset);
+  {
+    // The end pose's marginal as the filter has it, the inherited prior included (Submap).
+    const Eigen::Index c = ps.layout.camera_offset();
+    const Eigen::Matrix<double, 6, 6> P_pose = post->covariance().block<6, 6>(c, c);
+    const Eigen::LLT<Eigen::Matrix<double, 6, 6>> cov(P_pose);
+    if (cov.info() == Eigen::Success && P_pose.allFinite()) {
+      const Eigen::Matrix<double, 6, 6> Linv = cov.matrixL().solve(Eigen::Matrix<double, 6, 6>::Identity());
+      const Eigen::LLT<Eigen::Matrix<double, 6, 6>> info(Linv.transpose() * Linv);
+      if (info.info() == Eigen::Success) s.end_pose_sqrt_information = info.matrixU();
+    }
+  }
   null_dropped_total_ += s.null_directions_dropped;
 
   if (lost) {
@@ -319,7 +330,8 @@ void SubmapBuilder::close_submap(bool lost) {
   stamp_run_counters(&closed_.back());
 }
 
-void SubmapBuilder::reanchor_at_camera() {
+bool SubmapBuilder::reanchor_at_camera() {
+  if (!inherited_prior_.features.empty() || start_velocity_in_state_) return false;
   std::vector<long> all;
   for (const MapEntry& e : filter_->state().layout.entries)
     if (is_feature(e.id)) all.push_back(e.id);
@@ -328,6 +340,7 @@ void SubmapBuilder::reanchor_at_camera() {
   Eigen::MatrixXd P0;
   hand_off(all, true, &x0, &P0);
   filter_->initialise(x0, P0);
+  return true;
 }
 
 void SubmapBuilder::stamp_run_counters(Submap* s) const {

@@ -160,7 +160,11 @@ class SubmapBuilder {
   // the submap base is, and on the test's scene that alone moves it e^0.2–0.27 away from the same
   // filter re-anchored, which the next submap matches to e^0.005
   // (tests/test_submap_matches_reanchored_filter.cpp).
-  void reanchor_at_camera();
+  // Only for a submap that inherited nothing (the first, or after a lost track): an inherited
+  // prior, and the start velocity's copy, are in the old base's coordinates, and the export
+  // would subtract them from a posterior in the new ones. Returns false, changing nothing, for
+  // any other.
+  bool reanchor_at_camera();
   static constexpr long kOldCameraPositionId = -3, kOldCameraRotationId = -4;
   // The current filter as the export sees it at a close: every inverse-depth feature converted to
   // XYZ (deleted where it cannot be), the features started in this frame left out when they are

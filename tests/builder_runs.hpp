@@ -25,6 +25,7 @@ struct BuiltRun {
   // With reanchor_after: the filter as the export saw it after the last frame, and the rotation
   // reference of the kept camera pose.
   std::shared_ptr<const Filter> final_export;
+  bool reanchored = false;  // reanchor_at_camera() accepted the submap it was called on
   Eigen::Matrix3d reanchor_rotation_reference = Eigen::Matrix3d::Identity();
 };
 
@@ -72,7 +73,7 @@ inline BuiltRun run_builder(const Dataset& data, const SubmapBuilderOptions& o, 
     if (!feed.blank.count(f)) in = frame_input(data, f, known_ids, feed.known_until < 0 || f <= feed.known_until);
     run.tracked += b.process(f, data.groundtruth[static_cast<size_t>(f)].timestamp_s, in.seen, in.candidates).tracker.tracked;
     for (Submap& s : b.take_closed()) run.submaps.push_back(std::move(s));
-    if (f == feed.reanchor_after) b.reanchor_at_camera();
+    if (f == feed.reanchor_after) run.reanchored = b.reanchor_at_camera();
   }
   if (feed.reanchor_after >= 0) {
     run.final_export = b.export_copy(false);

@@ -297,6 +297,37 @@ TEST(EdgeInformation, OdometryWeightIsTheRecordErrorSeenInTheGraphTangent) {
   EXPECT_TRUE(odometry_sqrt_information(s, w).fallback);
 }
 
+// With the filter's end-pose information in the record, that is what the edge carries (seen
+// through the same tangent map); without it, or with one of the wrong shape, the export's.
+TEST(EdgeInformation, OdometryWeightFromTheFiltersEndPoseWhenTheRecordHasIt) {
+  Submap s;
+  s.end_pose_base = SE3(SO3::exp(Eigen::Vector3d(0.4, -0.9, 1.3)), Eigen::Vector3d(1.0, -0.5, 0.2));
+  Vector6d sigma_export, sigma_filter;
+  sigma_export << 0.01, 0.05, 0.2, 0.002, 0.004, 0.03;
+  sigma_filter << 0.004, 0.02, 0.1, 0.001, 0.003, 0.01;
+  s.sqrt_information = sigma_export.cwiseInverse().asDiagonal();
+  s.end_pose_sqrt_information = sigma_filter.cwiseInverse().asDiagonal();
+  Matrix6d J = Matrix6d::Identity();
+  J.topLeftCorner<3, 3>() = s.end_pose_base.rotation().matrix();
+  const auto pose_block = [&](const OdometryWeighting& w) {
+    const OdometryInformation info = odometry_sqrt_information(s, w);
+    EXPECT_FALSE(info.fallback);
+    return Matrix6d((info.sqrt_information.transpose() * info.sqrt_information).topLeftCorner<6, 6>());
+  };
+  const auto expected = [&](const Vector6d& sigma) {
+    return Matrix6d(J.transpose() * sigma.cwiseInverse().cwiseAbs2().asDiagonal() * J);
+  };
+  OdometryWeighting w;
+  EXPECT_LT(relative_error(pose_block(w), expected(sigma_filter)), 1e-12);
+  w.from_filter_end_pose = false;
+  EXPECT_LT(relative_error(pose_block(w), expected(sigma_export)), 1e-12);
+  w.from_filter_end_pose = true;
+  s.end_pose_sqrt_information = Eigen::MatrixXd::Identity(5, 5);
+  EXPECT_LT(relative_error(pose_block(w), expected(sigma_export)), 1e-12);
+  s.end_pose_sqrt_information.resize(0, 0);
+  EXPECT_LT(relative_error(pose_block(w), expected(sigma_export)), 1e-12);
+}
+
 TEST(EdgeInformation, SingularSevenBySevenGetsACountedJitter) {
   Matrix7d A = Matrix7d::Identity();
   A(2, 2) = 0.0;

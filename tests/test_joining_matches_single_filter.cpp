@@ -397,6 +397,7 @@ NoiseLevelResult at_noise(double sigma_px, const RunVariant& variant = RunVarian
   BuilderFeed reanchored_feed = feed;
   reanchored_feed.reanchor_after = out.close_frame;
   const BuiltRun reanchored_run = run_builder(data, single, reanchored_feed);
+  EXPECT_TRUE(reanchored_run.reanchored);
   EXPECT_TRUE(reanchored_run.final_export != nullptr);
   if (!reanchored_run.final_export) return out;
   const SubmapCloseDiagnostics& dr = reanchored_run.close_diagnostics.at(0);

@@ -4,10 +4,12 @@
 // [features | end pose], and a lost track starts an unlinked submap.
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <map>
 #include <set>
 
 #include "datasets/synthetic_world.hpp"
+#include "global/edge_information.hpp"
 #include "local/submap_builder.hpp"
 #include "tests/builder_runs.hpp"
 
@@ -29,11 +31,17 @@ Dataset loop_data(long frames, uint64_t seed) {
   return simulate_scenario("loop", so);
 }
 
-TEST(SubmapBuilder, BoundClosesSubmapsThatChainWithoutGaps) {
-  const Dataset data = loop_data(700, 2);
+// 700 frames of loop seed 2 with a bound of 40 features: several submaps.
+constexpr int kBoundedFeatures = 40;
+BuiltRun bounded_loop_run() {
   SubmapBuilderOptions o;
-  o.max_features = 40;
-  const BuiltRun run = build(data, o);
+  o.max_features = kBoundedFeatures;
+  return build(loop_data(700, 2), o);
+}
+
+TEST(SubmapBuilder, BoundClosesSubmapsThatChainWithoutGaps) {
+  const BuiltRun run = bounded_loop_run();
+  const SubmapBuilderOptions o;
   ASSERT_GE(run.submaps.size(), 3u);
   EXPECT_GE(run.tracked, 690);
   for (size_t k = 0; k < run.submaps.size(); ++k) {
@@ -50,7 +58,7 @@ TEST(SubmapBuilder, BoundClosesSubmapsThatChainWithoutGaps) {
     // The end pose is the last frame's pose: the next submap's base.
     EXPECT_TRUE(s.end_pose_base.matrix().isApprox(s.frame_poses_base.back().matrix(), 0.0));
     // The state bound (checked on the exported points, which are at most the state's features).
-    EXPECT_LE(static_cast<int>(s.features.size()), o.max_features + o.tracker.map.max_new_per_frame);
+    EXPECT_LE(static_cast<int>(s.features.size()), kBoundedFeatures + o.tracker.map.max_new_per_frame);
     // The export: upper triangular over [features | end pose | end velocity | start velocity
     // (inherited submaps only)], finite, no more rows than columns.
     const Eigen::MatrixXd& R = s.sqrt_information;
@@ -106,6 +114,35 @@ TEST(SubmapBuilder, HandOffReexpressesTheVisibleFeaturesInTheNewBase) {
       if (f.inherited) inherited.insert(f.id);
     for (long id : inherited)
       EXPECT_NE(std::find(a.handoff.entry_ids.begin(), a.handoff.entry_ids.end(), id), a.handoff.entry_ids.end());
+  }
+}
+
+// The end pose's information as the filter has it (Submap::end_pose_sqrt_information) against
+// the same marginal taken from the export (the pose graph's two weightings,
+// global/edge_information.hpp). The first submap inherited nothing, so its export is the
+// posterior and the two must agree; every later one had its inherited prior subtracted, so
+// the export may only have less information, never more.
+TEST(SubmapBuilder, EndPoseInformationIsTheExportsWithTheInheritedPriorKept) {
+  const BuiltRun run = bounded_loop_run();
+  ASSERT_GE(run.submaps.size(), 3u);
+  OdometryWeighting from_filter, from_export;
+  from_export.from_filter_end_pose = false;
+  for (size_t k = 0; k < run.submaps.size(); ++k) {
+    const Submap& s = run.submaps[k];
+    SCOPED_TRACE(k);
+    ASSERT_EQ(s.end_pose_sqrt_information.rows(), 6);
+    ASSERT_EQ(s.end_pose_sqrt_information.cols(), 6);
+    const OdometryInformation a = odometry_sqrt_information(s, from_filter), b = odometry_sqrt_information(s, from_export);
+    ASSERT_FALSE(a.fallback || b.fallback);
+    const Matrix7d la = a.sqrt_information.transpose() * a.sqrt_information;
+    const Matrix7d lb = b.sqrt_information.transpose() * b.sqrt_information;
+    if (k == 0) {
+      EXPECT_LT((la - lb).norm() / la.norm(), 1e-6);
+      continue;
+    }
+    // Λ_filter − Λ_export ⪰ 0, up to the rounding of two inversions.
+    const Eigen::SelfAdjointEigenSolver<Matrix7d> d(la - lb);
+    EXPECT_GT(d.eigenvalues().minCoeff(), -1e-6 * la.norm());
   }
 }
 

@@ -89,6 +89,8 @@ Submap random_submap(uint64_t seed) {
   s.sqrt_information_offset.resize(small(20));
   fill(s.sqrt_information_offset, rng);
   s.null_directions_dropped = any_long();
+  s.end_pose_sqrt_information.resize(small(7), small(7));
+  fill(s.end_pose_sqrt_information, rng);
   s.handoff.mean.resize(small(25));
   fill(s.handoff.mean, rng);
   s.handoff.sqrt_covariance.resize(small(25), small(25));
@@ -154,6 +156,7 @@ void expect_identical(const Submap& a, const Submap& b) {
   EXPECT_TRUE(same_matrix(a.sqrt_information, b.sqrt_information));
   EXPECT_TRUE(same_matrix(a.sqrt_information_offset, b.sqrt_information_offset));
   EXPECT_EQ(a.null_directions_dropped, b.null_directions_dropped);
+  EXPECT_TRUE(same_matrix(a.end_pose_sqrt_information, b.end_pose_sqrt_information));
   EXPECT_TRUE(same_matrix(a.handoff.mean, b.handoff.mean));
   EXPECT_TRUE(same_matrix(a.handoff.sqrt_covariance, b.handoff.sqrt_covariance));
   EXPECT_TRUE(same_matrix(a.handoff.rotation_reference, b.handoff.rotation_reference));

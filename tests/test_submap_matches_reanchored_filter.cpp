@@ -140,7 +140,7 @@ TEST(SubmapMatchesReanchoredFilter, EveryFrameAfterTheClose) {
     if (closed && close >= 0) break;  // the second close: the next submap is another comparison
     if (closed) {
       close = f;
-      oracle.reanchor_at_camera();
+      ASSERT_TRUE(oracle.reanchor_at_camera());
     }
     // Every 8th frame after the close and the one before the second close (the comparison
     // costs O(N) evaluations of the map per frame).
@@ -161,6 +161,34 @@ TEST(SubmapMatchesReanchoredFilter, EveryFrameAfterTheClose) {
               worst.covariance_log_ratio, worst.estimate_sigmas, worst_world.covariance_log_ratio);
   EXPECT_LT(worst.covariance_log_ratio, 0.02);
   EXPECT_LT(worst.estimate_sigmas, 0.02);
+}
+
+// A submap that inherited a prior is refused: the prior (and the start velocity's copy) would
+// stay in the old base's coordinates while the posterior moved to the new ones.
+TEST(SubmapMatchesReanchoredFilter, AnInheritedSubmapIsRefusedAndLeftAsItWas) {
+  SyntheticOptions so;
+  so.frames = 200;
+  so.seed = 3;
+  const Dataset data = simulate_scenario("loop", so);
+  SubmapBuilderOptions o;
+  o.filter_options.sigma_pixel_px = so.pixel_sigma_px;
+  o.max_features = 30;
+  const PinholeRadTanCamera camera(data.calibration);
+  SubmapBuilder b(camera, o);
+  std::set<long> known_ids;
+  b.start(0, data.groundtruth[0].timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
+          known_points_in_first_base(data, &known_ids));
+  bool closed = false;
+  for (long f = 0; f < 200 && !closed; ++f) {
+    const FrameInput in = frame_input(data, f, known_ids, true);
+    closed = b.process(f, data.groundtruth[static_cast<size_t>(f)].timestamp_s, in.seen, in.candidates).closed;
+  }
+  ASSERT_TRUE(closed);
+  const Eigen::VectorXd x = b.filter().state().x;
+  const Eigen::MatrixXd P = b.filter().covariance();
+  EXPECT_FALSE(b.reanchor_at_camera());
+  EXPECT_TRUE(b.filter().state().x == x);
+  EXPECT_TRUE(b.filter().covariance() == P);
 }
 
 }  // namespace

@@ -34,6 +34,9 @@ std::string str(T v) {
 #define SRSLAM_INT(key, field, why)                                                            \
   Key{key, why, [](ConfigReader& r, PipelineConfig& c) { c.field = r.get_int(key, c.field); }, \
       [](const PipelineConfig& c) { return str(c.field); }}
+#define SRSLAM_FLAG(key, field, why)                                                                      \
+  Key{key, why, [](ConfigReader& r, PipelineConfig& c) { c.field = r.get_int(key, c.field ? 1 : 0) != 0; }, \
+      [](const PipelineConfig& c) { return str(c.field ? 1 : 0); }}
 
 std::vector<Key> keys() {
   return {
@@ -58,6 +61,10 @@ std::vector<Key> keys() {
       SRSLAM_DOUBLE("sigma_inverse_depth_per_m", local.filter_options.sigma_inverse_depth_per_m, "sigma_rho"),
       SRSLAM_INT("submap_max_features", local.max_features, "the submap closes at this many features"),
       SRSLAM_INT("lost_after_untracked_frames", local.lost_after_untracked_frames, "ends a submap as lost"),
+      SRSLAM_FLAG("submap_handoff_closing_frame_features", local.handoff_features_started_at_close,
+                  "1: the features started in the closing frame are handed off (and left out of that export)"),
+      SRSLAM_FLAG("submap_subtract_inverse_depth_prior", local.subtract_inverse_depth_handoff_prior,
+                  "1: the export subtracts the hand-off prior of inverse-depth features too; 0: counted twice"),
       SRSLAM_DOUBLE("start_sigma_vel_mps", local.start_sigma_vel_mps, "velocity prior of a fresh start"),
       SRSLAM_DOUBLE("start_sigma_angvel_radps", local.start_sigma_angvel_radps, "angular velocity prior"),
       SRSLAM_DOUBLE("gate_probability", local.tracker.gate_probability, "chi-square gate per innovation"),
@@ -68,11 +75,8 @@ std::vector<Key> keys() {
       SRSLAM_INT("recall_max_visible_features", local.tracker.map.max_visible_with_recalled,
                  "recalled features (matching an older submap's) start while fewer are visible"),
       SRSLAM_INT("recall_max_new_features_per_frame", local.tracker.map.max_recalled_per_frame, ""),
-      Key{"video_recall", "1: prefer corners that match an older submap's features (revisits); 0: off",
-          [](ConfigReader& r, PipelineConfig& c) {
-            c.video.recall_old_features = r.get_int("video_recall", c.video.recall_old_features ? 1 : 0) != 0;
-          },
-          [](const PipelineConfig& c) { return str(c.video.recall_old_features ? 1 : 0); }},
+      SRSLAM_FLAG("video_recall", video.recall_old_features,
+                  "1: prefer corners that match an older submap's features (revisits); 0: off"),
       SRSLAM_INT("video_recall_max_hamming", video.recall_max_hamming_bits, "bits of 256"),
       SRSLAM_INT("min_attempts_before_delete", local.tracker.map.min_attempts_before_delete, ""),
       SRSLAM_DOUBLE("min_match_ratio", local.tracker.map.min_match_ratio, "delete below this"),
@@ -80,16 +84,15 @@ std::vector<Key> keys() {
       SRSLAM_INT("loop_skip_recent_submaps", global.skip_recent_submaps, ""),
       SRSLAM_INT("loop_min_shared_features", global.min_shared_features, ""),
       SRSLAM_INT("loop_max_candidates_per_submap", global.max_candidates_per_submap, ""),
-      Key{"loop_appearance", "1: loop candidates from ORB descriptors too (video); 0: shared ids only",
-          [](ConfigReader& r, PipelineConfig& c) {
-            c.global.appearance_loops = r.get_int("loop_appearance", c.global.appearance_loops ? 1 : 0) != 0;
-          },
-          [](const PipelineConfig& c) { return str(c.global.appearance_loops ? 1 : 0); }},
+      SRSLAM_FLAG("loop_appearance", global.appearance_loops,
+                  "1: loop candidates from ORB descriptors too (video); 0: shared ids only"),
       SRSLAM_INT("loop_appearance_skip_recent_submaps", global.appearance_skip_recent_submaps, ""),
       SRSLAM_INT("loop_appearance_min_matches", global.min_appearance_matches, "descriptor matches to try a submap"),
       SRSLAM_INT("loop_appearance_max_hamming", global.appearance_index.max_hamming_distance, "bits of 256"),
       SRSLAM_DOUBLE("loop_chi2_probability", global.pose_graph.chi2_gate_probability, "loop edge gate"),
       SRSLAM_DOUBLE("odometry_log_scale_sigma", global.odometry_log_scale_sigma, "configured scale prior"),
+      SRSLAM_FLAG("odometry_from_filter_end_pose", global.odometry_from_filter_end_pose,
+                  "1: odometry edges weighted by the filter's end-pose marginal; 0: by the export's"),
       SRSLAM_INT("video_max_measured_features", video.max_measured_features, "per-frame budget of active searches"),
       SRSLAM_DOUBLE("video_min_ncc", video.search.min_ncc, "a match needs at least this NCC"),
       SRSLAM_DOUBLE("video_max_search_radius_px", video.search.max_search_radius_px, "search ellipses are clipped"),
@@ -105,6 +108,7 @@ std::vector<Key> keys() {
 
 #undef SRSLAM_DOUBLE
 #undef SRSLAM_INT
+#undef SRSLAM_FLAG
 
 }  // namespace
 
