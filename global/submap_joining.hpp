@@ -24,7 +24,8 @@
 // not observe (its end pose says nothing about the next submap's scale). So r_h = t_rel,
 // R_h = R_rel, and the relative scale is not measured by the end pose but known: the hand-off
 // is a rigid change of frame, so the next submap works in this one's units and s_next/s_i = 1.
-// One more row holds it, log(s_i/s_next)/σ with σ = handoff_log_scale_sigma (tiny). Leaving
+// One more row holds it, log(s_i/s_next)/σ with σ = handoff_log_scale_sigma (tiny for one
+// filter's exact information; by default the pose graph's scale drift, see JoiningOptions). Leaving
 // it free (format 2) let the join spend the shared landmarks on a scale the single filter never
 // had (tests/test_joining_matches_single_filter.cpp: with the row, the end camera's covariance
 // went from e^0.32 to e^0.094 of the single filter's, its estimate from 0.96 σ to 0.77 σ). Monocular scale drift is still
@@ -87,11 +88,17 @@ struct JoiningOptions {
   double parameter_tolerance = 1e-10;
   double gradient_tolerance = 1e-12;
   BaseFreedom base_freedom = BaseFreedom::kSim3;
-  // σ of the hand-off's log-scale row log(s_i/s_next) (see the header): the hand-off is a rigid
-  // change of frame, so the units do not change and this is a constraint, held softly only to
-  // keep the problem a least-squares one. ≤ 0: no row, the relative scale left to the shared
-  // landmarks and velocities (what format 2 did).
-  double handoff_log_scale_sigma = 1e-6;
+  // σ of the hand-off's log-scale row log(s_i/s_next) (see the header). The hand-off is a rigid
+  // change of frame, so for one filter's exact information the units do not change and the row
+  // is a constraint (1e-6: what tests/test_joining_matches_single_filter.cpp uses). The default
+  // is the scale drift per submap the pose graph allows too (odometry_log_scale_sigma, 0.02):
+  // the filters' scale information is over-confident (the join's χ² of the first submap is
+  // 680 on 189 rows on the 5 000-frame loop), and with the units held the join could not
+  // spread a loop's scale correction: measured in session 7 (README) the joined ATE was 0.38 m
+  // instead of 0.10 m there, 0.74 instead of 0.08 m over 20 000 frames, 0.12 instead of 0.07 m
+  // on loop seed 1. ≤ 0: no row, the relative scale left to the shared landmarks and
+  // velocities (what format 2 did).
+  double handoff_log_scale_sigma = 0.02;
   // The gauge of the part holding this id; other parts keep their lowest id. Default: lowest.
   std::optional<long> fixed_base;
   // Landmark covariances from ceres::Covariance (sparse QR) at the solution.

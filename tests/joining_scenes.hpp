@@ -68,6 +68,7 @@ inline JoiningOptions tight_options() {
   o.function_tolerance = 1e-16;
   o.parameter_tolerance = 1e-16;
   o.gradient_tolerance = 1e-16;
+  o.handoff_log_scale_sigma = 1e-6;  // the hand-off of one filter's exact information keeps the units
   return o;
 }
 

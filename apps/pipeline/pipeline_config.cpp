@@ -98,6 +98,8 @@ std::vector<Key> keys() {
       SRSLAM_DOUBLE("video_max_search_radius_px", video.search.max_search_radius_px, "search ellipses are clipped"),
       SRSLAM_DOUBLE("ransac_inlier_threshold_px", local.tracker.ransac.inlier_threshold_px, "1-point RANSAC support"),
       SRSLAM_INT("joining_max_iterations", joining.solver.max_iterations, "LM steps of the joining problem; 0: not run"),
+      SRSLAM_DOUBLE("joining_handoff_log_scale_sigma", joining.handoff_log_scale_sigma,
+                    "the hand-off keeps the units; <= 0: the relative scale left free"),
       SRSLAM_INT("outputs_from_joining", outputs_from_joining, "1: trajectory.txt and map.ply from the final join"),
       SRSLAM_INT("fault_update_failure_every", local.filter_options.inject_update_failure_every,
                  "testing: every n-th filter update fails its downdate and recovers; 0: never"),
