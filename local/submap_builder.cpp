@@ -156,6 +156,17 @@ BuilderFrameReport SubmapBuilder::step(long frame, double timestamp_s, const Tra
   }
   last_matched_ = rep.tracker.matches.matched;
   rep.tracker.decisions = tracker_->manage(frame, candidates(filter_->state(), rep.tracker));
+  // A deleted feature's hand-off prior marginalises with it, and the map manager may start the
+  // same id again later: that is a new feature, neither inherited nor given the old prior.
+  for (const long id : rep.tracker.decisions.delete_ids) {
+    const auto was = std::find(inherited_ids_.begin(), inherited_ids_.end(), id);
+    if (was == inherited_ids_.end()) continue;
+    inherited_ids_.erase(was);
+    if (options_.record_close_diagnostics) close_diagnostics_[submap_id_].inherited_deleted.push_back(id);
+    auto& prior = inherited_prior_.features;
+    prior.erase(std::remove_if(prior.begin(), prior.end(), [id](const InheritedPrior::Entry& e) { return e.id == id; }),
+                prior.end());
+  }
   if (options_.record_close_diagnostics) {
     SubmapCloseDiagnostics& d = close_diagnostics_[submap_id_];
     for (const NewFeature& f : rep.tracker.decisions.add) d.started[f.id] = frame;
@@ -331,7 +342,7 @@ void SubmapBuilder::close_submap(bool lost) {
 }
 
 bool SubmapBuilder::reanchor_at_camera() {
-  if (!inherited_prior_.features.empty() || start_velocity_in_state_) return false;
+  if (!inherited_ids_.empty() || start_velocity_in_state_) return false;
   std::vector<long> all;
   for (const MapEntry& e : filter_->state().layout.entries)
     if (is_feature(e.id)) all.push_back(e.id);

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <cstdio>
 #include <map>
 #include <set>
 
@@ -144,6 +145,44 @@ TEST(SubmapBuilder, EndPoseInformationIsTheExportsWithTheInheritedPriorKept) {
     const Eigen::SelfAdjointEigenSolver<Matrix7d> d(la - lb);
     EXPECT_GT(d.eigenvalues().minCoeff(), -1e-6 * la.norm());
   }
+}
+
+// A hand-off feature the map manager deletes is no longer inherited, even when the same id is
+// started again in that submap (the synthetic feed offers every visible id as a candidate):
+// the new copy is a new feature, and the old prior must not be subtracted from it. Gross
+// outliers and a strict match ratio make the manager delete features.
+TEST(SubmapBuilder, AnInheritedFeatureDeletedAndStartedAgainIsNew) {
+  SyntheticOptions so;
+  so.frames = 900;
+  so.seed = 4;
+  so.gross_outlier_fraction = 0.2;
+  SubmapBuilderOptions o;
+  o.max_features = 30;
+  o.tracker.map.min_match_ratio = 0.9;  // so that outliers get features deleted often
+  o.record_close_diagnostics = true;
+  const BuiltRun run = build(simulate_scenario("loop", so), o);
+  ASSERT_GE(run.submaps.size(), 3u);
+  long restarted = 0, deleted = 0;
+  for (size_t k = 1; k < run.submaps.size(); ++k) {
+    const Submap& s = run.submaps[k];
+    const SubmapCloseDiagnostics& d = run.close_diagnostics.at(s.id);
+    const std::set<long> handed(run.submaps[k - 1].handoff.entry_ids.begin(), run.submaps[k - 1].handoff.entry_ids.end());
+    for (const auto& [id, frame] : d.deleted) {
+      if (!handed.count(id)) continue;
+      ++deleted;
+      const auto again = d.started.find(id);
+      restarted += again != d.started.end() && again->second >= frame;
+    }
+    for (const SubmapFeature& f : s.features) {
+      const auto del = d.deleted.find(f.id);
+      if (f.inherited) {
+        EXPECT_TRUE(handed.count(f.id)) << f.id;
+        EXPECT_TRUE(del == d.deleted.end()) << "feature " << f.id << " was deleted in submap " << s.id;
+      }
+    }
+  }
+  std::printf("%ld hand-off features deleted, %ld of them started again\n", deleted, restarted);
+  EXPECT_GT(restarted, 0) << "the case this test is about did not happen";
 }
 
 TEST(SubmapBuilder, LostTrackStartsAnUnlinkedSubmap) {
