@@ -213,7 +213,8 @@ std::vector<Submap> SubmapBuilder::take_closed() {
 std::unique_ptr<Filter> SubmapBuilder::export_copy(bool lost, SubmapCloseDiagnostics* diag,
                                                    bool keep_inherited_inverse_depth) const {
   // The export works on a copy: every inverse-depth feature that can be converted becomes XYZ,
-  // the rest are marginalised (deleted), so the record holds points only.
+  // the rest are marginalised (deleted), so the record holds points only. The ones kept for the
+  // subtraction stay inverse depth here; export_sqrt_information maps them to their points.
   std::unique_ptr<Filter> post = filter_->clone();
   // A feature started in the closing frame has nothing in this submap but its initialisation
   // (the first pixel and the depth prior), which says nothing about the rest of the state. When
