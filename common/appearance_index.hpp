@@ -8,7 +8,7 @@
 // O(n²) over a run); its hash bits are drawn from the C library's rand(), so the ranking
 // could differ between runs. It lives in common/ because both layers query it: the global layer
 // for loop candidates between whole submaps, the video front end for recall (one corner at a
-// time against the old submaps' features, local/video_front_end.hpp). Bit-sampling LSH for
+// time against the old submaps' features, local/frontend/video_front_end.hpp). Bit-sampling LSH for
 // Hamming space is short to write: `tables` hash tables, each keyed by `key_bits` bits of the
 // descriptor picked once from a fixed seed. A descriptor is compared (full Hamming distance)
 // only with the entries that share its key in some table, so a query

@@ -1,7 +1,7 @@
 #pragma once
 // Errors that come from outside the program (files, flags, data) are exceptions of one type,
 // caught once in main and printed as a single line. Numerical trouble inside the filters is
-// not an exception: it is a returned status (see local/factor_status.hpp).
+// not an exception: it is a returned status (see local/sqrt/factor_status.hpp).
 #include <stdexcept>
 #include <string>
 

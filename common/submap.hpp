@@ -97,7 +97,7 @@ struct Submap {
   // The filter's own information on the end pose [δr; δφ] at the close, everything else
   // marginalised: upper 6×6 S, SᵀS = (P_pose)⁻¹, or empty when the filter could not give one.
   // Unlike sqrt_information nothing is subtracted, so it includes what the submap inherited.
-  // The pose graph weights odometry with it (global/edge_information.hpp says why).
+  // The pose graph weights odometry with it (global/mapper/edge_information.hpp says why).
   Eigen::MatrixXd end_pose_sqrt_information;
 
   SubmapHandoff handoff;

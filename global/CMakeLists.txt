@@ -1,12 +1,10 @@
-add_library(srslam_global
-  solver_options.cpp
-  sim3_ceres.cpp
-  sim3_pose_graph.cpp
-  sim3_ransac.cpp
-  edge_information.cpp
-  global_mapper.cpp
-  trajectory_assembly.cpp
-  submap_joining.cpp
-  submap_joiner.cpp
-)
-target_link_libraries(srslam_global PUBLIC srslam_common Ceres::ceres)
+# The global layer, one library per concern (SPARSE_NORMAL_CHOLESKY through SuiteSparse):
+#   graph → joining, loops → mapper
+add_subdirectory(graph)
+add_subdirectory(joining)
+add_subdirectory(loops)
+add_subdirectory(mapper)
+
+# Everything of the global layer, for the apps and the tests.
+add_library(srslam_global INTERFACE)
+target_link_libraries(srslam_global INTERFACE srslam_mapper)

@@ -1,29 +1,12 @@
-add_library(srslam_local
-  rank_one_update.cpp
-  rank_m_downdate.cpp
-  upper_factor.cpp
-  sigma_points.cpp
-  motion_model.cpp
-  measurement_model.cpp
-  unscented_core.cpp
-  unscented_filter.cpp
-  ukf.cpp
-  srukf_dense.cpp
-  srukf.cpp
-  ekf.cpp
-  filter_factory.cpp
-  feature_initialisation.cpp
-  feature_deletion.cpp
-  feature_conversion.cpp
-  map_management.cpp
-  lockstep.cpp
-  tracker.cpp
-  submap_builder.cpp
-  active_search.cpp
-  feature_detection.cpp
-  patch_warp.cpp
-  one_point_ransac.cpp
-  orb_appearance.cpp
-  video_front_end.cpp
-)
-target_link_libraries(srslam_local PUBLIC srslam_common OpenMP::OpenMP_CXX)
+# The local layer, one library per concern; each links only the ones below it:
+#   sqrt → models → filter → features → submap → frontend
+add_subdirectory(sqrt)
+add_subdirectory(models)
+add_subdirectory(filter)
+add_subdirectory(features)
+add_subdirectory(submap)
+add_subdirectory(frontend)
+
+# Everything of the local layer, for the apps and the tests.
+add_library(srslam_local INTERFACE)
+target_link_libraries(srslam_local INTERFACE srslam_frontend)

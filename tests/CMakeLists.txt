@@ -91,7 +91,7 @@ add_dependencies(test_bad_input srslam)
 srslam_test(test_frame_faults)
 add_dependencies(test_frame_faults srslam)
 add_dependencies(test_viz_output srslam)  # runs srslam run --viz
-foreach(t test_bad_input test_frame_faults test_viz_output)  # tests/render_cache.hpp
+foreach(t test_bad_input test_frame_faults test_viz_output)  # tests/support/render_cache.hpp
   target_compile_definitions(${t} PRIVATE SRSLAM_TEST_CACHE="${CMAKE_CURRENT_BINARY_DIR}/render_cache")
 endforeach()
 srslam_test(test_appearance_loops)

@@ -5,7 +5,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "local/active_search.hpp"
+#include "local/frontend/active_search.hpp"
 
 namespace srslam {
 namespace {

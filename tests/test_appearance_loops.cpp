@@ -1,7 +1,7 @@
 // Appearance loop detection between submaps (issue 6, item 4), on synthetic records: ORB at
-// given pixels (local/orb_appearance.hpp), the LSH appearance index (common/
+// given pixels (local/frontend/orb_appearance.hpp), the LSH appearance index (common/
 // appearance_index.hpp), and the mapper's appearance candidates through Sim(3) RANSAC and the
-// χ² gate (global/global_mapper.hpp). Descriptors are random bytes with noisy copies (a true
+// χ² gate (global/mapper/global_mapper.hpp). Descriptors are random bytes with noisy copies (a true
 // revisit) and fresh random ones (another place); all seeded, a few seconds in all.
 #include <gtest/gtest.h>
 
@@ -13,11 +13,11 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common/appearance_index.hpp"
-#include "global/global_mapper.hpp"
-#include "global/sim3_ransac.hpp"
+#include "global/mapper/global_mapper.hpp"
+#include "global/loops/sim3_ransac.hpp"
 #include "datasets/synthetic_world.hpp"
-#include "local/map_management.hpp"
-#include "local/orb_appearance.hpp"
+#include "local/features/map_management.hpp"
+#include "local/frontend/orb_appearance.hpp"
 
 namespace srslam {
 namespace {
@@ -414,7 +414,7 @@ TEST(OrbAppearance, TheSamePointInAShiftedImageHasTheSameDescriptor) {
   EXPECT_TRUE(orb.describe(cv::Mat(), pa)[0].valid == false);  // no image: a status, not a throw
 }
 
-// Recall (local/video_front_end.hpp): a candidate that matches an older submap's feature may
+// Recall (local/frontend/video_front_end.hpp): a candidate that matches an older submap's feature may
 // start while enough are matched, up to its own bounds; a plain one may not.
 TEST(RecalledFeatures, StartWhenEnoughAreMatchedUpToTheirOwnBounds) {
   const PinholeRadTanCamera camera{synthetic_camera(false)};

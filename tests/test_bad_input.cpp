@@ -21,9 +21,9 @@
 #include "common/calibration_io.hpp"
 #include "common/submap_io.hpp"
 #include "datasets/frame_source.hpp"
-#include "tests/process_support.hpp"
-#include "tests/render_cache.hpp"
-#include "tests/test_support.hpp"
+#include "tests/support/process_support.hpp"
+#include "tests/support/render_cache.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace srslam {
 namespace {
@@ -94,7 +94,7 @@ void expect_stopped_early(const std::string& out) {
 
 class BadInput : public TempDirTest {
  protected:
-  // One small rendered loop for the whole suite (tests/render_cache.hpp): 60 frames of
+  // One small rendered loop for the whole suite (tests/support/render_cache.hpp): 60 frames of
   // 320 × 240, procedural textures. The tests only copy from it.
   static void SetUpTestSuite() {
     shared_ = cached_render("bad_input_loop60", {"--scenario", "loop", "--render", "--frames", "60", "--seed", "1",

@@ -12,7 +12,7 @@
 #include <opencv2/core.hpp>
 
 #include "common/error.hpp"
-#include "tests/test_support.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace srslam {
 namespace {

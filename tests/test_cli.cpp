@@ -10,8 +10,8 @@
 
 #include <gtest/gtest.h>
 
-#include "tests/process_support.hpp"
-#include "tests/test_support.hpp"
+#include "tests/support/process_support.hpp"
+#include "tests/support/test_support.hpp"
 #include <nlohmann/json.hpp>
 
 namespace srslam {

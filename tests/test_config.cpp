@@ -11,7 +11,7 @@
 
 #include "common/config.hpp"
 #include "common/error.hpp"
-#include "tests/test_support.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace srslam {
 namespace {

@@ -12,7 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "common/error.hpp"
-#include "tests/test_support.hpp"
+#include "tests/support/test_support.hpp"
 #include "common/text_table.hpp"
 #include "datasets/dataset.hpp"
 #include "datasets/synthetic_world.hpp"

@@ -15,10 +15,10 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
 
-#include "local/factor_status.hpp"
-#include "local/rank_m_downdate.hpp"
-#include "local/rank_one_update.hpp"
-#include "local/upper_factor.hpp"
+#include "local/sqrt/factor_status.hpp"
+#include "local/sqrt/rank_m_downdate.hpp"
+#include "local/sqrt/rank_one_update.hpp"
+#include "local/sqrt/upper_factor.hpp"
 
 namespace srslam {
 namespace {

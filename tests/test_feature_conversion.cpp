@@ -8,8 +8,8 @@
 #include <cstdio>
 #include <limits>
 
-#include "local/feature_conversion.hpp"
-#include "tests/feature_lifecycle_oracles.hpp"
+#include "local/filter/feature_conversion.hpp"
+#include "tests/support/feature_lifecycle_oracles.hpp"
 
 namespace srslam {
 namespace lifecycle_test {

@@ -6,7 +6,7 @@
 #include <opencv2/imgproc.hpp>
 #include <set>
 
-#include "local/feature_detection.hpp"
+#include "local/frontend/feature_detection.hpp"
 
 namespace srslam {
 namespace {

@@ -2,7 +2,7 @@
 // oracle of feature_lifecycle_oracles.hpp: the plain dense unscented transform of the
 // extended pdf in the final state order (SRUKF and UKF forms), a finite-difference Jacobian
 // (EKF form), and the dropped rows and columns of P = SᵀS (deletion).
-#include "tests/feature_lifecycle_oracles.hpp"
+#include "tests/support/feature_lifecycle_oracles.hpp"
 
 #include "common/numeric_runtime.hpp"
 

@@ -7,8 +7,8 @@
 
 #include "apps/experiments/filter_experiment.hpp"
 #include "datasets/synthetic_world.hpp"
-#include "local/srukf.hpp"
-#include "local/ukf.hpp"
+#include "local/filter/srukf.hpp"
+#include "local/filter/ukf.hpp"
 
 namespace srslam {
 namespace {

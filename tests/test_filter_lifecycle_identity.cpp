@@ -6,7 +6,7 @@
 #include <set>
 
 #include "apps/experiments/filter_experiment.hpp"
-#include "local/feature_conversion.hpp"
+#include "local/filter/feature_conversion.hpp"
 #include "datasets/synthetic_world.hpp"
 
 namespace srslam {

@@ -4,7 +4,7 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
-#include "tests/filter_test_scenes.hpp"
+#include "tests/support/filter_test_scenes.hpp"
 
 namespace srslam {
 namespace {

@@ -15,9 +15,9 @@
 
 #include "common/submap_io.hpp"
 #include "datasets/frame_faults.hpp"
-#include "tests/process_support.hpp"
-#include "tests/render_cache.hpp"
-#include "tests/test_support.hpp"
+#include "tests/support/process_support.hpp"
+#include "tests/support/render_cache.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace srslam {
 namespace {

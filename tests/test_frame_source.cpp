@@ -16,7 +16,7 @@
 #include "common/calibration_io.hpp"
 #include "datasets/frame_source.hpp"
 #include "datasets/layout_sources.hpp"
-#include "tests/test_support.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace srslam {
 namespace {

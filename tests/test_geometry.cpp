@@ -15,7 +15,7 @@
 #include "common/se3.hpp"
 #include "common/sim3.hpp"
 #include "common/so3.hpp"
-#include "tests/numeric_support.hpp"
+#include "tests/support/numeric_support.hpp"
 
 namespace srslam {
 namespace {

@@ -19,11 +19,11 @@
 #include <set>
 #include <vector>
 
-#include "global/edge_information.hpp"
-#include "global/global_mapper.hpp"
-#include "global/sim3_ceres.hpp"
-#include "global/trajectory_assembly.hpp"
-#include "tests/numeric_support.hpp"
+#include "global/mapper/edge_information.hpp"
+#include "global/mapper/global_mapper.hpp"
+#include "global/graph/sim3_ceres.hpp"
+#include "global/graph/trajectory_assembly.hpp"
+#include "tests/support/numeric_support.hpp"
 
 namespace srslam {
 namespace {

@@ -12,10 +12,10 @@
 #include <random>
 #include <vector>
 
-#include "global/sim3_ceres.hpp"
-#include "global/sim3_pose_graph.hpp"
-#include "global/sim3_ransac.hpp"
-#include "tests/numeric_support.hpp"
+#include "global/graph/sim3_ceres.hpp"
+#include "global/graph/sim3_pose_graph.hpp"
+#include "global/loops/sim3_ransac.hpp"
+#include "tests/support/numeric_support.hpp"
 
 namespace srslam {
 namespace {

@@ -54,13 +54,13 @@
 #include <Eigen/Eigenvalues>
 
 #include "datasets/synthetic_world.hpp"
-#include "global/sim3_ceres.hpp"
-#include "global/submap_joining.hpp"
+#include "global/graph/sim3_ceres.hpp"
+#include "global/joining/submap_joining.hpp"
 #include "common/so3.hpp"
-#include "local/submap_builder.hpp"
-#include "tests/builder_runs.hpp"
-#include "tests/joining_scenes.hpp"
-#include "tests/numeric_support.hpp"
+#include "local/submap/submap_builder.hpp"
+#include "tests/support/builder_runs.hpp"
+#include "tests/support/joining_scenes.hpp"
+#include "tests/support/numeric_support.hpp"
 
 namespace srslam {
 namespace {
@@ -500,7 +500,7 @@ TEST(JoiningMatchesSingleFilter, DifferenceShrinksWithTheNoise) {
 }
 
 // The hand-off prior of a feature inherited in inverse depth is subtracted once (header of
-// local/submap_builder.hpp). At 0.1 px with the scaled threshold the first submap closes after
+// local/submap/submap_builder.hpp). At 0.1 px with the scaled threshold the first submap closes after
 // frame 92 with every one of its 15 hand-off features still inverse depth, so without the
 // subtraction the join counts all their priors twice. Measured (session 7) against the oracle:
 // without it 0.53 σ (end camera 0.50 σ), e^0.61 (end camera e^0.60); with it 0.057 σ, e^0.29

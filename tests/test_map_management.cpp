@@ -7,8 +7,8 @@
 #include <algorithm>
 
 #include "datasets/synthetic_world.hpp"
-#include "local/feature_conversion.hpp"
-#include "local/map_management.hpp"
+#include "local/filter/feature_conversion.hpp"
+#include "local/features/map_management.hpp"
 
 namespace srslam {
 namespace {

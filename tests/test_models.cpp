@@ -11,8 +11,8 @@
 #include "common/camera.hpp"
 #include "common/so3.hpp"
 #include "datasets/synthetic_world.hpp"
-#include "local/measurement_model.hpp"
-#include "local/motion_model.hpp"
+#include "local/models/measurement_model.hpp"
+#include "local/models/motion_model.hpp"
 
 namespace srslam {
 namespace {

@@ -7,10 +7,10 @@
 #include <set>
 
 #include "common/so3.hpp"
-#include "local/measurement_model.hpp"
-#include "local/one_point_ransac.hpp"
-#include "local/tracker.hpp"
-#include "plane_scene.hpp"
+#include "local/models/measurement_model.hpp"
+#include "local/features/one_point_ransac.hpp"
+#include "local/features/tracker.hpp"
+#include "tests/support/plane_scene.hpp"
 
 namespace srslam {
 namespace {

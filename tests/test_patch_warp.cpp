@@ -6,8 +6,8 @@
 #include <Eigen/SVD>
 #include <cmath>
 
-#include "local/patch_warp.hpp"
-#include "plane_scene.hpp"
+#include "local/frontend/patch_warp.hpp"
+#include "tests/support/plane_scene.hpp"
 
 namespace srslam {
 namespace {

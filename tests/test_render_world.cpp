@@ -16,7 +16,7 @@
 #include "datasets/render_dataset.hpp"
 #include "datasets/render_world.hpp"
 #include "datasets/synthetic_world.hpp"
-#include "tests/test_support.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace srslam {
 namespace {

@@ -11,7 +11,7 @@
 
 #include "apps/pipeline/run_pipeline.hpp"
 #include "datasets/render_dataset.hpp"
-#include "tests/test_support.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace srslam {
 namespace {

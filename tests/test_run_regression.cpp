@@ -14,7 +14,7 @@
 #include "apps/pipeline/run_pipeline.hpp"
 #include "common/submap_io.hpp"
 #include "datasets/synthetic_world.hpp"
-#include "tests/test_support.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace srslam {
 namespace {

@@ -16,8 +16,8 @@
 #include "common/submap_io.hpp"
 #include "datasets/dataset.hpp"
 #include "datasets/synthetic_world.hpp"
-#include "tests/process_support.hpp"
-#include "tests/test_support.hpp"
+#include "tests/support/process_support.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace srslam {
 namespace {

@@ -9,9 +9,9 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "local/submap_builder.hpp"
-#include "tests/process_support.hpp"
-#include "tests/test_support.hpp"
+#include "local/submap/submap_builder.hpp"
+#include "tests/support/process_support.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace srslam {
 namespace {

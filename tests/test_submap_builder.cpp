@@ -10,9 +10,9 @@
 #include <set>
 
 #include "datasets/synthetic_world.hpp"
-#include "global/edge_information.hpp"
-#include "local/submap_builder.hpp"
-#include "tests/builder_runs.hpp"
+#include "global/mapper/edge_information.hpp"
+#include "local/submap/submap_builder.hpp"
+#include "tests/support/builder_runs.hpp"
 
 namespace srslam {
 namespace {
@@ -120,7 +120,7 @@ TEST(SubmapBuilder, HandOffReexpressesTheVisibleFeaturesInTheNewBase) {
 
 // The end pose's information as the filter has it (Submap::end_pose_sqrt_information) against
 // the same marginal taken from the export (the pose graph's two weightings,
-// global/edge_information.hpp). The first submap inherited nothing, so its export is the
+// global/mapper/edge_information.hpp). The first submap inherited nothing, so its export is the
 // posterior and the two must agree; every later one had its inherited prior subtracted, so
 // the export may only have less information, never more.
 TEST(SubmapBuilder, EndPoseInformationIsTheExportsWithTheInheritedPriorKept) {

@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "common/error.hpp"
-#include "tests/test_support.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace srslam {
 namespace {

@@ -1,4 +1,4 @@
-// Submap joining (global/submap_joining.hpp).
+// Submap joining (global/joining/submap_joining.hpp).
 //
 // Linear oracles first: with rotations and scales held exact the problem is linear in the
 // translations and landmarks, and the joined estimate and covariance must equal the closed-form
@@ -21,16 +21,16 @@
 #include <Eigen/Cholesky>
 #include <Eigen/QR>
 
-#include "global/global_mapper.hpp"
-#include "global/sim3_ceres.hpp"
-#include "global/submap_joining.hpp"
-#include "tests/joining_scenes.hpp"
-#include "tests/numeric_support.hpp"
+#include "global/mapper/global_mapper.hpp"
+#include "global/graph/sim3_ceres.hpp"
+#include "global/joining/submap_joining.hpp"
+#include "tests/support/joining_scenes.hpp"
+#include "tests/support/numeric_support.hpp"
 
 namespace srslam {
 namespace {
 
-// The made-up loops (tests/joining_scenes.hpp) change the scale from one base to the next, which
+// The made-up loops (tests/support/joining_scenes.hpp) change the scale from one base to the next, which
 // a real hand-off cannot (it is a rigid change of frame, held by the joining's log-scale row):
 // they are joined with that row off, as format 2 did.
 JoiningOptions without_scale_row(JoiningOptions o = {}) {
@@ -431,7 +431,7 @@ TEST(SubmapJoiningMarginalisation, SubmapWithoutNextBaseUsesTheMarginal) {
   std::printf("  marginal: block-diagonal pose block ignored to %.2e, dense ≡ its marginal to %.2e\n", dropped, marginal);
 }
 
-// --- 2. a monocular loop of 20 submaps (tests/joining_scenes.hpp) -----------------------
+// --- 2. a monocular loop of 20 submaps (tests/support/joining_scenes.hpp) -----------------------
 
 TEST(SubmapJoiningLoop, NoiseFreeLoopRecoversTheTruth) {
   const LoopScene scene = make_loop(20, 0.0, 1);

@@ -27,11 +27,11 @@
 
 #include "common/so3.hpp"
 #include "datasets/synthetic_world.hpp"
-#include "local/feature_initialisation.hpp"
-#include "local/measurement_model.hpp"
-#include "local/submap_builder.hpp"
-#include "tests/builder_runs.hpp"
-#include "tests/numeric_support.hpp"
+#include "local/filter/feature_initialisation.hpp"
+#include "local/models/measurement_model.hpp"
+#include "local/submap/submap_builder.hpp"
+#include "tests/support/builder_runs.hpp"
+#include "tests/support/numeric_support.hpp"
 
 namespace srslam {
 namespace {

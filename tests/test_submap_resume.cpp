@@ -9,7 +9,7 @@
 
 #include "common/submap_io.hpp"
 #include "datasets/synthetic_world.hpp"
-#include "local/submap_builder.hpp"
+#include "local/submap/submap_builder.hpp"
 
 namespace srslam {
 namespace {

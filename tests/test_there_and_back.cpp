@@ -24,9 +24,9 @@
 
 #include "common/submap_io.hpp"
 #include "common/trajectory_io.hpp"
-#include "tests/process_support.hpp"
-#include "tests/shared_data.hpp"
-#include "tests/test_support.hpp"
+#include "tests/support/process_support.hpp"
+#include "tests/support/shared_data.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace srslam {
 namespace {

@@ -15,8 +15,8 @@
 #include "apps/pipeline/run_pipeline.hpp"
 #include "common/calibration_io.hpp"
 #include "apps/pipeline/video_run_loop.hpp"
-#include "plane_scene.hpp"
-#include "test_support.hpp"
+#include "tests/support/plane_scene.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace srslam {
 namespace {

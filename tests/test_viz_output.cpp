@@ -12,8 +12,8 @@
 #include "apps/pipeline/frame_annotation.hpp"
 #include "apps/pipeline/viz_sinks.hpp"
 #include "common/error.hpp"
-#include "tests/process_support.hpp"
-#include "tests/render_cache.hpp"
+#include "tests/support/process_support.hpp"
+#include "tests/support/render_cache.hpp"
 
 namespace srslam {
 namespace {

@@ -11,8 +11,8 @@
 #include <vector>
 
 #include "datasets/dataset.hpp"
-#include "local/filter.hpp"
-#include "local/lockstep.hpp"
+#include "local/filter/filter.hpp"
+#include "local/features/lockstep.hpp"
 
 namespace srslam {
 

@@ -10,7 +10,7 @@
 #include <set>
 
 #include "apps/experiments/filter_experiment.hpp"
-#include "local/tracker.hpp"
+#include "local/features/tracker.hpp"
 #include "common/chi_squared.hpp"
 #include "common/error.hpp"
 #include "common/so3.hpp"

@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include "local/map_management.hpp"
-#include "local/sigma_points.hpp"
+#include "local/features/map_management.hpp"
+#include "local/models/sigma_points.hpp"
 
 namespace srslam {
 

@@ -7,7 +7,7 @@
 #include <opencv2/core.hpp>
 #include <vector>
 
-#include "local/active_search.hpp"
+#include "local/frontend/active_search.hpp"
 
 namespace srslam {
 

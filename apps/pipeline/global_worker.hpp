@@ -14,8 +14,8 @@
 #include <thread>
 #include <vector>
 
-#include "global/global_mapper.hpp"
-#include "global/submap_joiner.hpp"
+#include "global/mapper/global_mapper.hpp"
+#include "global/mapper/submap_joiner.hpp"
 
 namespace srslam {
 

@@ -7,7 +7,7 @@
 
 #include "common/config.hpp"
 #include "common/error.hpp"
-#include "local/sigma_points.hpp"
+#include "local/models/sigma_points.hpp"
 
 namespace srslam {
 

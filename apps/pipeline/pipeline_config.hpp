@@ -3,10 +3,10 @@
 // component reads is an error naming it (a typo must not silently fall back to a default).
 #include <string>
 
-#include "global/global_mapper.hpp"
-#include "global/submap_joining.hpp"
-#include "local/submap_builder.hpp"
-#include "local/video_front_end.hpp"
+#include "global/mapper/global_mapper.hpp"
+#include "global/joining/submap_joining.hpp"
+#include "local/submap/submap_builder.hpp"
+#include "local/frontend/video_front_end.hpp"
 
 namespace srslam {
 

@@ -25,7 +25,7 @@
 #include "common/trajectory_metrics.hpp"
 #include "datasets/dataset.hpp"
 #include "datasets/frame_faults.hpp"
-#include "global/trajectory_assembly.hpp"
+#include "global/graph/trajectory_assembly.hpp"
 
 namespace srslam {
 
@@ -372,7 +372,7 @@ int run_slam_outputs(const RunOptions& o, bool* summary_written) {
   if (cfg.faults.nan_observation_fraction > 0 || cfg.local.filter_options.inject_update_failure_every > 0)
     summary["faults_injected"] = {{"nan_observations", nan_observations_injected},
                                   {"update_failure_every", cfg.local.filter_options.inject_update_failure_every}};
-  // How the odometry edges had to be weighted (global/edge_information.hpp): a feature block
+  // How the odometry edges had to be weighted (global/mapper/edge_information.hpp): a feature block
   // without information, a 7×7 that needed jitter, or the configured fallback sigmas.
   summary["odometry_weighting"] = {{"marginalisation_degenerate", st.marginalisation_degenerate},
                                    {"jitter", st.odometry_jitter},
@@ -382,7 +382,7 @@ int run_slam_outputs(const RunOptions& o, bool* summary_written) {
   summary["mode"] = o.single_map ? "single_map" : "submaps";
   summary["deterministic"] = o.deterministic;
   summary["loop_closure"] = !o.no_loop_closure;
-  // The joining problem (global/submap_joiner.hpp): solved after accepted loops and once at the
+  // The joining problem (global/mapper/submap_joiner.hpp): solved after accepted loops and once at the
   // end; the figures of the last solve are the final one's. A failed solve is an event: counted,
   // logged, and the pose graph's answer is used.
   const SubmapJoinerStats& js = worker.joiner().stats();

@@ -12,7 +12,7 @@
 #include "common/submap.hpp"
 #include "common/trajectory_io.hpp"
 #include "datasets/frame_source.hpp"
-#include "local/video_front_end.hpp"
+#include "local/frontend/video_front_end.hpp"
 
 namespace srslam {
 

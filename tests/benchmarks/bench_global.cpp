@@ -11,8 +11,8 @@
 #include <vector>
 
 #include "common/appearance_index.hpp"
-#include "global/sim3_ceres.hpp"
-#include "global/sim3_pose_graph.hpp"
+#include "global/graph/sim3_ceres.hpp"
+#include "global/graph/sim3_pose_graph.hpp"
 
 namespace srslam {
 namespace {

@@ -7,12 +7,12 @@
 #include <random>
 
 #include "common/numeric_runtime.hpp"
-#include "local/feature_conversion.hpp"
-#include "local/feature_deletion.hpp"
-#include "local/feature_initialisation.hpp"
-#include "local/rank_m_downdate.hpp"
-#include "local/rank_one_update.hpp"
-#include "local/upper_factor.hpp"
+#include "local/filter/feature_conversion.hpp"
+#include "local/filter/feature_deletion.hpp"
+#include "local/filter/feature_initialisation.hpp"
+#include "local/sqrt/rank_m_downdate.hpp"
+#include "local/sqrt/rank_one_update.hpp"
+#include "local/sqrt/upper_factor.hpp"
 
 namespace srslam {
 namespace {

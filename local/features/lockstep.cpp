@@ -1,0 +1,100 @@
+#include "local/features/lockstep.hpp"
+
+#include <chrono>
+
+namespace srslam {
+
+StepResult feature_step(const std::function<FeatureStatus(bool central)>& op, StepForm form) {
+  StepResult r;
+  FeatureStatus st = op(form == StepForm::central);
+  if (!st.ok && form == StepForm::automatic) {
+    r.recovered = true;
+    r.what = st.what;
+    st = op(true);
+  } else if (form == StepForm::central) {
+    r.recovered = true;
+  }
+  r.ok = st.ok;
+  if (!st.ok) r.what += (r.what.empty() ? "" : "; ") + st.what;
+  return r;
+}
+
+std::vector<StepResult> LockstepRunner::apply_or_undo(const LockstepOperation& op, bool* refused) {
+  // One filter needs no snapshot: its feature operations leave it untouched when they fail.
+  if (filters_.size() == 1) {
+    std::vector<StepResult> out = apply(op, nullptr, nullptr);
+    *refused = !out[0].ok;
+    return out;
+  }
+  std::vector<std::unique_ptr<Filter>> before;
+  for (Filter* f : filters_) before.push_back(f->clone());
+  std::vector<StepResult> out = apply(op, nullptr, &before);
+  *refused = false;
+  for (const StepResult& r : out) *refused = *refused || !r.ok;
+  if (*refused)
+    for (size_t f = 0; f < filters_.size(); ++f) filters_[f]->restore(*before[f]);
+  return out;
+}
+
+std::vector<StepResult> LockstepRunner::apply(const LockstepOperation& op, std::vector<double>* ms,
+                                              const std::vector<std::unique_ptr<Filter>>* taken) {
+  using Clock = std::chrono::steady_clock;
+  const size_t F = filters_.size();
+  std::vector<std::unique_ptr<Filter>> own;
+  if (!taken && F > 1)  // a single filter has no follower to disagree with
+    for (Filter* f : filters_) own.push_back(f->clone());
+  const std::vector<std::unique_ptr<Filter>>& snapshots = taken ? *taken : own;
+  const auto run_all = [&](StepForm reference_form) {
+    std::vector<StepResult> out;
+    if (ms) ms->assign(F, 0.0);
+    for (size_t f = 0; f < F; ++f) {
+      const StepForm form = f == 0 ? reference_form
+                            : out[0].recovered ? StepForm::central
+                                               : StepForm::configured;
+      const auto t0 = Clock::now();
+      out.push_back(op(*filters_[f], form));
+      if (ms) (*ms)[f] = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    }
+    return out;
+  };
+  std::vector<StepResult> out = run_all(StepForm::automatic);
+  bool split = false;
+  for (size_t f = 1; f < F; ++f) split = split || (out[f].recovered && !out[0].recovered);
+  if (!split) return out;
+  for (size_t f = 0; f < F; ++f) filters_[f]->restore(*snapshots[f]);
+  ++realigned_;
+  return run_all(StepForm::central);
+}
+
+LockstepStep LockstepRunner::step(double dt, const FrameMeasurements& m) {
+  using Clock = std::chrono::steady_clock;
+  const size_t F = filters_.size();
+  LockstepStep out;
+  out.times.assign(F, StepTimes{});
+  std::vector<double> ms;
+  out.predict = apply([dt](Filter& f, StepForm form) { return f.predict(dt, form); }, &ms);
+  for (size_t f = 0; f < F; ++f) out.times[f].predict_ms = ms[f];
+  out.reference_recovered = out.predict[0].recovered;
+  if (m.targets.empty()) return out;
+
+  PredictedMeasurements ref;
+  for (size_t f = 0; f < F; ++f) {
+    const auto t0 = Clock::now();
+    PredictedMeasurements p = filters_[f]->predict_measurements(m.targets);
+    out.times[f].innovation_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    if (f == 0) ref = std::move(p);
+  }
+  std::vector<size_t> chosen;
+  for (size_t t = 0; t < m.targets.size(); ++t)
+    if (ref.predictable[t]) chosen.push_back(t);
+  Eigen::VectorXd z(2 * static_cast<Eigen::Index>(chosen.size()));
+  for (size_t k = 0; k < chosen.size(); ++k)
+    z.segment<2>(2 * static_cast<Eigen::Index>(k)) = m.z.segment<2>(2 * static_cast<Eigen::Index>(chosen[k]));
+  out.measured = chosen.size();
+  out.update = apply([&](Filter& f, StepForm form) { return f.update(chosen, z, form); }, &ms);
+  for (size_t f = 0; f < F; ++f) out.times[f].update_ms = ms[f];
+  out.reference_recovered = out.reference_recovered || out.update[0].recovered;
+  return out;
+}
+
+}  // namespace srslam
