@@ -7,18 +7,14 @@
 #include <numeric>
 #include <utility>
 
+#include "common/splitmix64.hpp"
 #include "global/graph/disjoint_sets.hpp"
 
 namespace srslam {
 namespace {
 
-// SplitMix64's finaliser: a well-mixed 64-bit value from an integer, identical everywhere.
-std::uint64_t mix64(std::uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
+// One SplitMix64 step from state x: a well-mixed 64-bit value from an integer, identical everywhere.
+std::uint64_t mix64(std::uint64_t x) { return splitmix64_finalise(x + kSplitMix64Gamma); }
 
 // The RANSAC seed of one candidate pair: the configured seed and both ids, order-sensitive,
 // so a pair tried again (on replay) draws the same samples and different pairs do not.
