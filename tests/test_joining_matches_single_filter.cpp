@@ -29,7 +29,7 @@
 //
 // Which single filter. Two are compared: the builder in single-map mode kept in the first
 // base's frame (the "world-frame" filter), and the same filter re-anchored at the close
-// (SubmapBuilder::reanchor_at_camera(): from there on it works in the second submap's
+// (reanchor_at_camera() (tests/support/reanchored_filter.hpp): from there on it works in the second submap's
 // coordinates, the old camera pose kept in its state). The second is the oracle: from the close
 // on it is the second submap's filter to e^0.005 in every camera-relative covariance at every
 // frame (tests/test_submap_matches_reanchored_filter.cpp), while the world-frame filter linearises
@@ -55,7 +55,9 @@
 
 #include "datasets/synthetic_world.hpp"
 #include "global/graph/sim3_ceres.hpp"
+#include "global/joining/submap_factor.hpp"
 #include "global/joining/submap_joining.hpp"
+#include "global/joining/submap_joining_cost.hpp"
 #include "common/so3.hpp"
 #include "local/submap/submap_builder.hpp"
 #include "tests/support/builder_runs.hpp"
@@ -101,7 +103,7 @@ PoseAndMap single_filter_estimate(const Submap& s) {
   return e;
 }
 
-// The single filter re-anchored at the close (SubmapBuilder::reanchor_at_camera()), as the export
+// The single filter re-anchored at the close (reanchor_at_camera() (tests/support/reanchored_filter.hpp)), as the export
 // would see it after the last frame: [features (XYZ, in the close camera's frame) | that
 // camera's pose in the first base (r, δφ about `R_ref`) | camera (in the close camera's frame)].
 // Mapped to the first base's frame, linearised at the mean: X = R_wb·X_b + r_wb, and the end
@@ -112,8 +114,8 @@ PoseAndMap reanchored_single_estimate(const Filter& filter, const Eigen::Matrix3
   Eigen::Index base_r = -1, base_phi = -1;
   std::vector<std::pair<long, Eigen::Index>> features;  // id, offset
   for (const MapEntry& e : st.layout.entries) {
-    if (e.id == SubmapBuilder::kOldCameraPositionId) base_r = e.offset;
-    else if (e.id == SubmapBuilder::kOldCameraRotationId) base_phi = e.offset;
+    if (e.id == kOldCameraPositionId) base_r = e.offset;
+    else if (e.id == kOldCameraRotationId) base_phi = e.offset;
     else if (e.id >= 0 && e.kind == MapEntryKind::xyz) features.push_back({e.id, e.offset});
   }
   EXPECT_GE(base_r, 0);

@@ -1,22 +1,21 @@
-// The hand-off's claim, frame by frame (issue 5, ARCHITECTURE.md "Hand-off"): after a close, the
+// The hand-off's claim, frame by frame (local/submap/handoff.hpp): after a close, the
 // next submap's filter is the single filter over the same frames re-expressed in the new base,
 // so everything both hold relative to the current camera (the features in the camera's frame,
 // the velocities) has the same estimate and covariance in both, at every frame.
 //
 // Oracle: the single filter (the builder in single-map mode, same frames, the known points up to
-// the close only) re-anchored at the close with SubmapBuilder::reanchor_at_camera(), the
+// the close only) re-anchored at the close with reanchor_at_camera() (tests/support), the
 // hand-off's own change of frame applied to every feature. The bounded builder and the oracle
 // then run side by side. Nothing else makes the two agree: the oracle keeps the features the
 // hand-off dropped (not visible at the close) and the old camera pose, so the check also covers
 // that dropping them is a marginalisation.
 //
 // Why the oracle is re-anchored. The same single filter left in the first base's frame drifts
-// e^0.08 away after the first update and e^0.2–0.26 by the end (measured with this test's
-// comparison, session 6): an update of many XYZ points about a state that also carries the
+// e^0.08 away after the first update and e^0.2–0.26 by the end (this test prints it): an update of many XYZ points about a state that also carries the
 // uncertainty of where the base is linearises differently (one XYZ point alone: e^0.01; the
 // same frames with every feature kept in inverse depth: e^0.004). That is the world-frame
-// filter's own linearisation, not the hand-off's, and it was most of what
-// tests/test_joining_matches_single_filter.cpp used to measure against the world-frame filter.
+// filter's own linearisation, not the hand-off's, which is why the joining test
+// (tests/test_joining_matches_single_filter.cpp) measures against the re-anchored filter.
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
@@ -140,7 +139,8 @@ TEST(SubmapMatchesReanchoredFilter, EveryFrameAfterTheClose) {
     if (closed && close >= 0) break;  // the second close: the next submap is another comparison
     if (closed) {
       close = f;
-      ASSERT_TRUE(oracle.reanchor_at_camera());
+      Eigen::Matrix3d R_ref;
+      ASSERT_TRUE(reanchor_at_camera(oracle, &R_ref));
     }
     // Every 8th frame after the close and the one before the second close (the comparison
     // costs O(N) evaluations of the map per frame).
@@ -186,7 +186,8 @@ TEST(SubmapMatchesReanchoredFilter, AnInheritedSubmapIsRefusedAndLeftAsItWas) {
   ASSERT_TRUE(closed);
   const Eigen::VectorXd x = b.filter().state().x;
   const Eigen::MatrixXd P = b.filter().covariance();
-  EXPECT_FALSE(b.reanchor_at_camera());
+  Eigen::Matrix3d R_ref;
+  EXPECT_FALSE(reanchor_at_camera(b, &R_ref));
   EXPECT_TRUE(b.filter().state().x == x);
   EXPECT_TRUE(b.filter().covariance() == P);
 }

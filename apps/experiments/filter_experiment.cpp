@@ -8,6 +8,7 @@
 
 #include "common/error.hpp"
 #include "common/so3.hpp"
+#include "local/filter/camera_pose.hpp"
 
 namespace srslam {
 
@@ -89,10 +90,10 @@ FrameMeasurements frame_measurements(const Dataset& data, long frame, const MapL
 double camera_pose_nees(const Filter& filter, const StampedPose& truth) {
   const FilterState& s = filter.state();
   const Eigen::Index c = s.layout.camera_offset();
-  const Eigen::Matrix3d R_est = s.R_E * SO3::exp(s.x.segment<3>(c + kCamRot)).matrix();
+  const SE3 T_B_C = camera_pose(s);
   Eigen::Matrix<double, 6, 1> e;
-  e.head<3>() = truth.position - s.x.segment<3>(c + kCamPos);
-  e.tail<3>() = SO3(R_est.transpose() * truth.orientation.toRotationMatrix()).log();
+  e.head<3>() = truth.position - T_B_C.translation();
+  e.tail<3>() = SO3(T_B_C.rotation().matrix().transpose() * truth.orientation.toRotationMatrix()).log();
   const Eigen::Matrix<double, 6, 6> P = filter.marginal_covariance(c, 6);
   return e.dot(P.ldlt().solve(e));
 }

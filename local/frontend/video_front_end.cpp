@@ -7,6 +7,7 @@
 #include <tuple>
 
 #include "common/so3.hpp"
+#include "local/filter/camera_pose.hpp"
 #include "local/models/measurement_model.hpp"
 
 namespace srslam {
@@ -117,8 +118,7 @@ FrameMeasurement VideoFrontEnd::measure(const cv::Mat& gray, const PredictedMeas
                                         std::vector<SearchTrace>* traces) {
   FrameMeasurement m;
   const int r = options_.search.patch_radius_px;
-  const Eigen::Index c = s.layout.camera_offset();
-  const SE3 T_B_C1(SO3(s.R_E * SO3::exp(s.x.segment<3>(c + kCamRot)).matrix()), s.x.segment<3>(c + kCamPos));
+  const SE3 T_B_C1 = camera_pose(s);
   // The candidates for a search: in the image, with a patch. Over the budget, the most
   // uncertain predictions go first: measuring them removes the most uncertainty (Davison 2003).
   std::vector<std::pair<double, size_t>> order;

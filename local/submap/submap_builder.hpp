@@ -1,49 +1,9 @@
 #pragma once
 // The submap builder: one SRUKF tracking in the frame of its submap's base, closing the
 // submap when its state would pass the bound or the track is lost, and handing off to the
-// next one (ARCHITECTURE.md, "Hand-off"; Piniés & Tardós 2008).
-//
-// Hand-off. The new base is the current camera pose, so in the new submap the camera starts
-// at the identity with zero uncertainty. It inherits the velocities and the features matched
-// in the last frame (and those started there, with handoff_features_started_at_close),
-// re-expressed in the new base by an unscented change of frame over
-// [features | camera]: an XYZ point becomes X' = R_cᵀ(X − r_c) with (R_c, r_c) the uncertain
-// camera, so their covariance carries the camera's uncertainty; an inverse-depth feature keeps
-// its ρ, its anchor moves like a point and its ray rotates, so the depth information it has
-// gathered survives.
-//
-// Not counting the shared information twice (ALGORITHM.md §9). A closed submap exports the
-// information its own measurements added: Λ_lik = Λ_post − Λ_prior over
-//   [features (XYZ) | end pose (r, δφ) | end velocity (v, ω) | start velocity (v_s, ω_s)],
-// Λ_post the posterior information of that vector and Λ_prior the information the submap was
-// given at its start on what it inherited: the features that the previous submap exported and
-// that are still present at the close, and the start velocity (the marginal of the hand-off
-// prior over them). The start velocity is no longer in the camera block at the close (the
-// motion model moved it on), so an inherited submap keeps a copy of it in the state: two static
-// XYZ-shaped entries with negative ids, exact copies of v and ω at the start, which the tracker
-// never measures (local/features/tracker.cpp) and map entries never move; the filter then carries their
-// correlation with everything to the close. The global layer makes "end velocity of i = start
-// velocity of i + 1" one variable (global/joining/submap_joining.hpp). A submap that inherited nothing
-// (the first, or after a lost track) keeps its start prior in the export: it is nobody else's
-// information. Nor is the prior of an inherited feature that the previous export left out (one
-// started in its closing frame, or one it could not convert): no export holds it yet.
-//
-// Features handed off in inverse depth. Their prior is in six coordinates (θ, φ, ρ, anchor),
-// the export's in three (X). One still inverse depth at the close stays so in the export's copy
-// of the filter: the subtraction is made there, between two Gaussians of the filter in the same
-// coordinates, and only its result, the likelihood of this submap's pixels (a function of X
-// alone, so flat along the three directions that keep X), is mapped to X, linearised at the
-// posterior with the anchor held. One the map manager converted during the submap has its prior
-// pushed into X by the Jacobian at the posterior point, J·P·Jᵀ (the anchor's uncertainty
-// included). Subtracting after a push-forward instead, for a feature whose depth is still mostly
-// its prior's, was worse than not subtracting at all (session 6); mapping the difference is the
-// measured fix (session 7, tests/test_joining_matches_single_filter.cpp: with every inherited
-// feature in inverse depth, 0.53 σ and e^0.61 from the oracle without the subtraction, 0.057 σ
-// and e^0.29 with it).
-//
-// Λ_lik is only semidefinite, and prior and posterior are linearised at different points, so
-// its symmetric eigen-decomposition keeps the directions above a relative threshold and counts
-// the rest. The prior of an inherited feature deleted before the close marginalises with it.
+// next one. The hand-off (handoff.hpp) re-expresses what the next submap inherits in the new
+// base; the export (information_export.hpp) writes the information this submap's own
+// measurements added, so that the global layer never counts shared information twice.
 #include <Eigen/Core>
 #include <functional>
 #include <map>
@@ -53,6 +13,7 @@
 
 #include "common/submap.hpp"
 #include "local/features/tracker.hpp"
+#include "local/submap/handoff.hpp"
 
 namespace srslam {
 
@@ -68,28 +29,20 @@ struct SubmapBuilderOptions {
   double start_sigma_vel_mps = 2.0;
   double start_sigma_angvel_radps = 2.0;
   double export_relative_eigen_floor = 1e-10;  // Λ_lik directions below this × λ_max are dropped
-  // The hand-off velocity in the export (format 3, see above). false: the format-2 export, the
-  // velocities marginalised and their inherited prior left in (a double count); kept only so
-  // that tests/test_joining_matches_single_filter.cpp can show what the velocity link changes.
+  // The hand-off velocity in the export (information_export.hpp). false: the velocities are
+  // marginalised and their inherited prior left in (a double count); kept so that the joining
+  // test can show what the velocity link changes.
   bool export_handoff_velocity = true;
   // The hand-off inherits every feature seen in the last frame: the ones matched there and the
-  // ones started there (after the update). false: the matched ones only, as before, which
-  // dropped the features started in the closing frame (the bound closes exactly when features
-  // are added): their first pixel and depth prior were then deleted with them at the export
-  // (still inverse depth, unconvertible) and the next submap restarted them from the next frame,
-  // the information of that frame lost (tests/test_joining_matches_single_filter.cpp: with it
-  // the join agrees with one filter to 0.10 σ instead of 0.27 σ). Off by default because end to
-  // end it did worse, not yet understood (session 5, measured once each): lab_wall there and back
-  // 4.3 % from its start with no loop closed (0.57 % and 2 loops without), the rendered loop's
-  // loop not closed, the synthetic fault run's ATE 0.159 m against 0.049 m clean.
+  // ones started there (after the update), which the closing export then leaves out. false: the
+  // matched ones only; the features started in the closing frame are marginalised at the export
+  // (still inverse depth, unconvertible) and the next submap starts them again a frame later, so
+  // that frame's information is lost. Off by default because end to end it measured worse on
+  // video (docs/findings.md).
   bool handoff_features_started_at_close = false;
   // Subtract the hand-off prior of the features inherited in inverse depth too (XYZ points and
-  // the start velocity always are). A feature still inverse depth at the close is subtracted in
-  // its own six coordinates, where prior and posterior are the filter's Gaussians, and only the
-  // difference (the likelihood, a function of the point X alone) is mapped to X, linearised at
-  // the posterior; one converted to XYZ during the submap has its prior pushed into X,
-  // linearised at the posterior point. false: the prior stays in the export (counted twice by
-  // the join), as before session 7; kept for tests/test_joining_matches_single_filter.cpp.
+  // the start velocity always are), as information_export.hpp describes. false: the prior stays
+  // in the export and the join counts it twice; kept for the joining test's comparison.
   bool subtract_inverse_depth_handoff_prior = true;
   // Keep a SubmapCloseDiagnostics per closed submap (close_diagnostics()); for tests.
   bool record_close_diagnostics = false;
@@ -149,32 +102,14 @@ class SubmapBuilder {
   // The current submap's filter (its covariance too), for tests.
   const Filter& filter() const { return *filter_; }
 
-  // A single filter in the coordinates the submaps use, for the joining test's oracle
-  // (tests/test_joining_matches_single_filter.cpp). Re-expresses the whole state in the current
-  // camera's frame by the hand-off's change of frame (every feature, not only the visible ones)
-  // and keeps the camera's pose in the old frame as two static entries no measurement touches:
-  // kOldCameraPositionId holds r and kOldCameraRotationId δφ, the rotation being
-  // reanchor_rotation_reference()·Exp(δφ). The filter, the tracker and the submap record go on
-  // (the record's later poses are in the new frame). Why a world-frame single filter is not the
-  // oracle: it linearises every update about a state that also carries the uncertainty of where
-  // the submap base is, and on the test's scene that alone moves it e^0.2–0.27 away from the same
-  // filter re-anchored, which the next submap matches to e^0.005
-  // (tests/test_submap_matches_reanchored_filter.cpp).
-  // Only for a submap that inherited nothing (the first, or after a lost track): an inherited
-  // prior, and the start velocity's copy, are in the old base's coordinates, and the export
-  // would subtract them from a posterior in the new ones. Returns false, changing nothing, for
-  // any other.
-  bool reanchor_at_camera();
-  static constexpr long kOldCameraPositionId = -3, kOldCameraRotationId = -4;
-  // The current filter as the export sees it at a close: every inverse-depth feature converted to
-  // XYZ (deleted where it cannot be), the features started in this frame left out when they are
-  // handed off (and the track not lost). With keep_inherited_inverse_depth, the inherited
-  // inverse-depth features whose prior the export subtracts stay as they are (deleted only when
-  // they have no point, ρ ≤ 0): the subtraction is exact in the coordinates the prior is in.
-  // Records the conversions in *diag if given.
-  std::unique_ptr<Filter> export_copy(bool lost, SubmapCloseDiagnostics* diag = nullptr,
-                                      bool keep_inherited_inverse_depth = false) const;
-  const Eigen::Matrix3d& reanchor_rotation_reference() const { return reanchor_rotation_reference_; }
+  // The current filter as the export sees it at a close (information_export.hpp's export_copy).
+  std::unique_ptr<Filter> export_copy(bool lost) const;
+  // The current submap inherited something from the previous one (features or the start
+  // velocity): its state then holds priors in the previous base's coordinates.
+  bool inherited_anything() const { return !inherited_ids_.empty() || start_velocity_in_state_; }
+  // Restarts the current submap's filter from the given state, with the same submap, tracker and
+  // record: for an oracle that re-expresses the filter in another frame (tests/support).
+  void restart_filter(const FilterState& x0, const Eigen::MatrixXd& P0) { filter_->initialise(x0, P0); }
 
   // Closes the current submap now (end of the run).
   void finish();
@@ -205,34 +140,12 @@ class SubmapBuilder {
   using TrackStep = std::function<TrackerFrameReport(Tracker&)>;
   BuilderFrameReport step(long frame, double timestamp_s, const TrackStep& track, const CandidateFunction& candidates);
   // false when the filter refuses the start covariance (then nothing changed but the id).
-  // The hand-off prior the export subtracts (export_sqrt_information): the inherited features
-  // that the previous submap exported, each in the form it was handed off in (3 rows for XYZ,
-  // 6 for inverse depth), then the start velocity [v_s ω_s] when the state holds its copy. A
-  // feature the previous export left out (started in its closing frame, or unconvertible) is
-  // counted by no export yet, so its prior stays in this one.
-  struct InheritedPrior {
-    struct Entry {
-      long id;
-      bool inverse_depth;
-      Eigen::Index row;  // its first row in covariance and mean
-    };
-    std::vector<Entry> features;
-    Eigen::Index start_velocity_row = -1;  // -1: no start velocity in the prior
-    Eigen::MatrixXd covariance;
-    Eigen::VectorXd mean;
-  };
-  bool open_submap(long first_frame, long previous_id, const FilterState& x0, const Eigen::MatrixXd& P0,
-                   std::vector<long> inherited_ids, InheritedPrior inherited_prior);
+  bool open_submap(long first_frame, long previous_id, SubmapStart start);
   FilterState resting_start(Eigen::MatrixXd* P0) const;
   void start_afresh(long first_frame);
   void close_submap(bool lost);
-  // R over the exported columns, and R·(μ_lik − μ_post) in *offset (see Submap).
-  Eigen::MatrixXd export_sqrt_information(const Filter& posterior, const std::vector<long>& feature_ids,
-                                          long* dropped, Eigen::VectorXd* offset) const;
-  // The next submap's start from the current filter: state and covariance in the new base.
-  // With keep_camera_pose, the camera pose before the change of frame follows as two entries
-  // (see reanchor_at_camera()).
-  void hand_off(const std::vector<long>& visible, bool keep_camera_pose, FilterState* x0, Eigen::MatrixXd* P0) const;
+  // The record's features and information from the export copy; returns the exported ids.
+  std::vector<long> write_export(bool lost, Submap* s, SubmapCloseDiagnostics* diag);
   // Opens the next submap from a recorded hand-off, previous_export_ids the features the closing
   // submap exported; false if the filter refuses it.
   bool open_from_handoff(const SubmapHandoff& handoff, long first_frame, long previous_id,
@@ -249,7 +162,6 @@ class SubmapBuilder {
   Submap current_;
   std::vector<long> inherited_ids_;  // every feature of the hand-off
   InheritedPrior inherited_prior_;
-  Eigen::Matrix3d reanchor_rotation_reference_ = Eigen::Matrix3d::Identity();
   bool start_velocity_in_state_ = false;  // the state holds the start velocity's copy (an inherited start)
   std::vector<long> last_matched_;  // what the hand-off inherits (see step())
   std::vector<long> started_last_frame_;  // features started in the last processed frame

@@ -8,6 +8,7 @@
 
 #include "datasets/dataset.hpp"
 #include "local/submap/submap_builder.hpp"
+#include "tests/support/reanchored_filter.hpp"
 
 namespace srslam {
 
@@ -15,7 +16,7 @@ struct BuilderFeed {
   long frames = -1;        // frames [0, frames); -1: all
   std::set<long> blank;    // frames given no observations at all (a lost track)
   long known_until = -1;   // known-point observations up to this frame only; -1: all
-  long reanchor_after = -1;  // SubmapBuilder::reanchor_at_camera() after this frame; -1: never
+  long reanchor_after = -1;  // reanchor_at_camera() (tests/support/reanchored_filter.hpp) after this frame; -1: never
 };
 
 struct BuiltRun {
@@ -73,11 +74,10 @@ inline BuiltRun run_builder(const Dataset& data, const SubmapBuilderOptions& o, 
     if (!feed.blank.count(f)) in = frame_input(data, f, known_ids, feed.known_until < 0 || f <= feed.known_until);
     run.tracked += b.process(f, data.groundtruth[static_cast<size_t>(f)].timestamp_s, in.seen, in.candidates).tracker.tracked;
     for (Submap& s : b.take_closed()) run.submaps.push_back(std::move(s));
-    if (f == feed.reanchor_after) run.reanchored = b.reanchor_at_camera();
+    if (f == feed.reanchor_after) run.reanchored = reanchor_at_camera(b, &run.reanchor_rotation_reference);
   }
   if (feed.reanchor_after >= 0) {
     run.final_export = b.export_copy(false);
-    run.reanchor_rotation_reference = b.reanchor_rotation_reference();
   }
   b.finish();
   for (Submap& s : b.take_closed()) run.submaps.push_back(std::move(s));
