@@ -23,7 +23,9 @@
 
 #include "global/mapper/global_mapper.hpp"
 #include "global/graph/sim3_ceres.hpp"
+#include "global/joining/submap_factor.hpp"
 #include "global/joining/submap_joining.hpp"
+#include "global/joining/submap_joining_cost.hpp"
 #include "tests/support/joining_scenes.hpp"
 #include "tests/support/numeric_support.hpp"
 

@@ -21,6 +21,7 @@
 #include <optional>
 #include <string>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "common/sim3.hpp"
@@ -118,6 +119,16 @@ class Sim3PoseGraph {
     std::size_t from = 0, to = 0;  // node indices
     bool rejected = false;
   };
+
+  // optimize() in steps: the gauge node, then rounds of build, solve and gate until every
+  // remaining loop passes, then the estimates collected.
+  struct Solve;
+  std::size_t gauge_node() const;
+  bool start_round(Solve* solve) const;  // false: no edge left
+  void solve_round(Solve* solve, PoseGraphReport* report) const;
+  std::vector<std::pair<double, std::size_t>> failing_loops(const Solve& solve, double chi2_threshold) const;
+  void collect(const Solve& solve);
+  void reject(std::vector<std::pair<double, std::size_t>> failing, PoseGraphReport* report);
 
   Sim3PoseGraphOptions options_;
   std::vector<Node> nodes_;

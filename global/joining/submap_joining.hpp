@@ -8,41 +8,17 @@
 // perturbation, global/graph/sim3_ceres.hpp); each landmark is a world XYZ in a 3-double block,
 // keyed by feature id, so the same id in two submaps is one variable.
 //
-// One submap's residual, e = "estimate minus model", in the record's error ordering
-// (common/submap.hpp):
-//   e = [X̂_j − T_W_Bi⁻¹·X_j  (j in `features` order) | r̂ − r_h | Log(R_hᵀ·R̂)],
-// whitened as R·e + b with R = sqrt_information and b = sqrt_information_offset (the
-// likelihood's mean, common/submap.hpp). T⁻¹·X is the Sim3 inverse action, scale
-// included: the features are in base i's own (monocular, arbitrary) units.
+// One submap's residual block (global/joining/submap_joining_cost.hpp) compares its features
+// with the landmarks, its end pose with the next base, and its hand-off velocities with the
+// link variables; its weight is the record's factor (global/joining/submap_factor.hpp).
 //
-// The end pose and the scale. (R̂, r̂) = end_pose_base is the camera at the close, which is
-// the next submap's base, so it is compared with T_rel = T_W_Bi⁻¹·T_W_Bnext (next = the
-// submap whose previous_id is i). T_rel is a similarity (R_rel, t_rel, s_next/s_i), while the
-// filter's end pose is rigid. Its parts mean: t_rel = T_W_Bi⁻¹·(origin of B_next), the next
-// origin in base i's units, which is exactly what r̂ measures; R_rel = R_iᵀR_next, which is
-// what R̂ measures; and s_next/s_i, the ratio of the two submaps' units, which the filter does
-// not observe (its end pose says nothing about the next submap's scale). So r_h = t_rel,
-// R_h = R_rel, and the relative scale is not measured by the end pose but known: the hand-off
-// is a rigid change of frame, so the next submap works in this one's units and s_next/s_i = 1.
-// One more row holds it, log(s_i/s_next)/σ with σ = handoff_log_scale_sigma (tiny for one
-// filter's exact information; by default the pose graph's scale drift, see JoiningOptions). Leaving
-// it free (format 2) let the join spend the shared landmarks on a scale the single filter never
-// had (tests/test_joining_matches_single_filter.cpp: with the row, the end camera's covariance
-// went from e^0.32 to e^0.094 of the single filter's, its estimate from 0.96 σ to 0.77 σ). Monocular scale drift is still
-// correctable at a loop: it lives in each submap's exported information (its weak direction),
-// not in the units. A link after a lost track does not exist (previous_id = −1), so a fresh
-// start keeps a free scale. Note r_h depends on s_i (base i's units) but not on s_next.
+// The hand-off velocity carries information from one submap to the next, so it is a variable
+// of the problem: one 6-double block per link i → next, u = [s_i·v | ω] in world units, shared
+// by submap i's end-velocity rows and the next submap's start-velocity rows.
 //
 // No next base (the last submap, or one whose successor started after a lost track): the
 // end-pose columns are marginalised out of RᵀR first, and only the feature part is used.
-//
-// The hand-off velocity (the constant-velocity model's v, ω) carries information from one
-// submap to the next, so it is a variable of the problem: one 6-double block per link
-// i → next, u = [s_i·v | ω] in world units (camera axes), shared by submap i's end-velocity
-// rows [v̂_end − u_v/s_i ; ω̂_end − u_ω] and the next submap's start-velocity rows
-// [v̂_start − u_v/s_next ; ω̂_start − u_ω] (its export has had the inherited velocity prior
-// subtracted, local/submap/submap_builder.hpp). Velocity columns without a partner in the problem are
-// marginalised like the end pose.
+// Velocity columns without a partner in the problem are marginalised like the end pose.
 //
 // Loops need no terms of their own: a verified loop means two submaps observed the same
 // feature ids, and those are one landmark variable here, so every accepted loop edge of the
@@ -57,8 +33,6 @@
 //
 // Determinism: submaps in input order, landmarks in id order, one thread by default, no
 // hashed containers where order matters. Numerical trouble is a status, never a throw.
-#include <ceres/cost_function.h>
-
 #include <map>
 #include <optional>
 #include <string>
@@ -88,7 +62,7 @@ struct JoiningOptions {
   double parameter_tolerance = 1e-10;
   double gradient_tolerance = 1e-12;
   BaseFreedom base_freedom = BaseFreedom::kSim3;
-  // σ of the hand-off's log-scale row log(s_i/s_next) (see the header). The hand-off is a rigid
+  // σ of the hand-off's log-scale row log(s_i/s_next) (global/joining/submap_joining_cost.hpp). The hand-off is a rigid
   // change of frame, so for one filter's exact information the units do not change and the row
   // is a constraint (1e-6: what tests/test_joining_matches_single_filter.cpp uses). The default
   // is the scale drift per submap the pose graph allows too (odometry_log_scale_sigma, 0.02):
@@ -146,40 +120,5 @@ struct JoiningResult {
 JoiningResult join_submaps(const std::vector<Submap>& submaps, const std::map<long, Sim3>& initial_bases,
                            const std::map<long, Eigen::Vector3d>& initial_landmarks,
                            const JoiningOptions& options = {});
-
-// The feature-only square-root information of a record's factor R over [features | end pose]
-// (3m + 6 columns): an upper factor M (rows ≤ 3m) with MᵀM the Schur complement
-// Λ_ff − Λ_fp·Λ_pp⁺·Λ_pf of Λ = RᵀR. Computed in square-root form, never forming Λ: a
-// column-pivoted QR of the pose columns, Q = [Q₁ Q₂] with Q₁ spanning them, leaves Q₂ᵀ·R_f,
-// whose Gram matrix is that complement (min over δp of |R_p·δp + R_f·δf|² = |Q₂ᵀR_f·δf|²), then a
-// QR makes it upper. A singular pose block (rank < 6) is handled by the pivoting. Returns an
-// empty matrix for a wrong shape or non-finite input.
-Eigen::MatrixXd marginalise_end_pose(const Eigen::MatrixXd& sqrt_information, long num_features);
-
-// The same for any set of columns: the upper factor over the columns with keep[c] true (in
-// their order) of the Schur complement that marginalises the others. Empty for a wrong shape
-// or non-finite input.
-Eigen::MatrixXd marginalise_columns(const Eigen::MatrixXd& sqrt_information, const std::vector<bool>& keep);
-
-// The factor a record contributes: its exported R with the end pose marginalised unless
-// with_next, the end velocity unless end_link (which needs with_next) and the start velocity
-// unless start_link. Columns: [features | end pose? | end velocity? | start velocity?]. With all
-// three false it is [features | end pose]'s marginal over the features; with_next only, the
-// [features | end pose] marginal the pose graph uses. Empty for a record of the wrong shape.
-// *offset (if given) gets the record's sqrt_information_offset carried through the same
-// marginalisation, one per row of the result.
-Eigen::MatrixXd joining_factor(const Submap& submap, bool with_next, bool end_link, bool start_link,
-                               Eigen::VectorXd* offset = nullptr);
-
-// The residual of one submap as a Ceres cost (exposed for the Jacobian tests). Parameter
-// blocks in order: base i (8), the next base (8, only when with_next), the link velocity to
-// the next (6, only when end_link), the link velocity from the previous (6, only when
-// start_link), then one landmark (3) per feature in `features` order. sqrt_information has the
-// columns of joining_factor(submap, with_next, end_link, start_link). Jacobians are analytic in the tangent and handed over in ambient form
-// (J_tangent·MinusJacobian), exact because the residual ignores the quaternion's norm.
-ceres::CostFunction* make_submap_joining_cost(const Submap& submap, const Eigen::MatrixXd& sqrt_information,
-                                              bool with_next, bool end_link = false, bool start_link = false,
-                                              double handoff_log_scale_sigma = 0.0,
-                                              const Eigen::VectorXd& offset = Eigen::VectorXd());
 
 }  // namespace srslam

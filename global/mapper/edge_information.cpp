@@ -1,6 +1,6 @@
 #include "global/mapper/edge_information.hpp"
 
-#include "global/joining/submap_joining.hpp"
+#include "global/joining/submap_factor.hpp"
 
 #include <algorithm>
 #include <cmath>
