@@ -9,6 +9,7 @@ add_library(srslam_apps
   pipeline/global_worker.cpp
   pipeline/progress_bar.cpp
   pipeline/run_pipeline.cpp
+  pipeline/run_outputs.cpp
   pipeline/run_manifest.cpp
   pipeline/frame_prefetcher.cpp
   pipeline/video_run_loop.cpp
@@ -17,6 +18,7 @@ add_library(srslam_apps
   experiments/nees_experiment.cpp
   experiments/filter_experiment.cpp
   experiments/bench_world.cpp
+  experiments/lockstep_frame.cpp
   plots/gnuplot.cpp
 )
 target_link_libraries(srslam_apps PUBLIC srslam_common srslam_local srslam_global srslam_datasets CLI11::CLI11

@@ -39,7 +39,7 @@ IdentityFigures run_identity(const std::string& scheme, long frames, size_t feat
   IdentityFigures fig;
   for (long f = 1; f < frames; ++f) {
     const double dt = data.groundtruth[f].timestamp_s - data.groundtruth[f - 1].timestamp_s;
-    const LockstepStep s = runner.step(dt, frame_measurements(data, f, start.state.layout, 12));
+    const LockstepStep s = step_frame(runner, dt, frame_measurements(data, f, start.state.layout, 12));
     for (const auto* list : {&s.predict, &s.update})
       for (const StepResult& r : *list) fig.all_ok = fig.all_ok && r.ok;
     for (const Filter* other : {dense.get(), ukf.get()}) {

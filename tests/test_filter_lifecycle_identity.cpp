@@ -47,7 +47,7 @@ TEST_P(LifecycleIdentity, AddMeasureAndDeleteInLockstep) {
   for (const Landmark& k : data.known_points) known_ids.insert(k.id);
   for (long f = 1; f < so.frames; ++f) {
     const double dt = data.groundtruth[f].timestamp_s - data.groundtruth[f - 1].timestamp_s;
-    runner.step(dt, frame_measurements(data, f, ref.state().layout, 12));
+    step_frame(runner, dt, frame_measurements(data, f, ref.state().layout, 12));
     if (f % 40 == 0) {
       // Three landmarks seen now and not in the state start as inverse depth, in one batch.
       std::set<long> in_state;

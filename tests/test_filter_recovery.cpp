@@ -229,7 +229,7 @@ RunResult short_run(int threads) {
     LockstepRunner runner({f.get()});
     for (long k = 1; k < so.frames; ++k) {
       const double dt = data.groundtruth[k].timestamp_s - data.groundtruth[k - 1].timestamp_s;
-      runner.step(dt, frame_measurements(data, k, start.state.layout, 12));
+      step_frame(runner, dt, frame_measurements(data, k, start.state.layout, 12));
     }
     out.means.push_back(f->mean());
     out.covariances.push_back(f->covariance());

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "datasets/dataset.hpp"
+#include "apps/experiments/lockstep_frame.hpp"
 #include "local/filter/filter.hpp"
 #include "local/features/lockstep.hpp"
 

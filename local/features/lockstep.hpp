@@ -1,7 +1,9 @@
 #pragma once
-// Running several filters side by side in lockstep (ALGORITHM.md §7): every discrete decision
-// is taken once, by the reference filter, and applied to all, so that a comparison measures
-// the filters and not a threshold. With one filter it is simply the way a tracker steps it.
+// Running several filters side by side in lockstep: every discrete decision is taken once, by
+// the reference filter, and applied to all, so that a comparison measures the filters and not a
+// threshold. With one filter it is simply the way the tracker steps it (the automatic form, with
+// the central-form recovery). The experiments' whole-frame stepping with timings is in
+// apps/experiments/lockstep_frame.hpp.
 #include <Eigen/Core>
 #include <functional>
 #include <memory>
@@ -10,22 +12,6 @@
 #include "local/filter/filter.hpp"
 
 namespace srslam {
-
-// The targets of one frame and their pixels, 2 rows per target.
-struct FrameMeasurements {
-  std::vector<MeasurementTarget> targets;
-  Eigen::VectorXd z;
-};
-struct StepTimes {
-  double predict_ms = 0, innovation_ms = 0, update_ms = 0;
-};
-
-struct LockstepStep {
-  bool reference_recovered = false;
-  std::vector<StepResult> predict, update;  // per filter
-  std::vector<StepTimes> times;             // per filter, wall clock of each call
-  size_t measured = 0;
-};
 
 // One operation on one filter in a given form (automatic: configured, recovering if needed).
 using LockstepOperation = std::function<StepResult(Filter&, StepForm)>;
@@ -51,9 +37,7 @@ class LockstepRunner {
   // layouts never diverge. Returns the results, with `refused` set when it was undone.
   std::vector<StepResult> apply_or_undo(const LockstepOperation& op, bool* refused);
 
-  // A whole frame: predict, predict the measurements of m, update with the predictable ones.
-  LockstepStep step(double dt_s, const FrameMeasurements& m);
-
+  const std::vector<Filter*>& filters() const { return filters_; }
   long realigned_steps() const { return realigned_; }  // steps redone in every filter
 
  private:
