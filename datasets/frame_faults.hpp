@@ -1,5 +1,5 @@
 #pragma once
-// Frame faults injected into a video run (issue "Reliability", lost tracking): a FrameSource
+// Frame faults injected into a video run (lost tracking must never end a run): a FrameSource
 // wrapper that damages frames over ranges, so that tests can check a lost track ends the
 // current submap and never the run. `srslam run --inject-frame-fault KIND:FIRST:COUNT`.
 #include <memory>

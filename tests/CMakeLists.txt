@@ -63,7 +63,7 @@ add_dependencies(test_run_resume srslam)  # runs and kills the built executable
 add_executable(test_run_regression test_run_regression.cpp)
 target_link_libraries(test_run_regression PRIVATE srslam_apps GTest::gtest GTest::gtest_main)
 gtest_discover_tests(test_run_regression DISCOVERY_TIMEOUT 60 PROPERTIES LABELS regression TIMEOUT 900)
-# The 100 000-frame soak (issue "Reliability"): a few minutes, with the regression runs.
+# The 100 000-frame soak: a few minutes, with the regression runs.
 add_executable(test_soak test_soak.cpp)
 target_link_libraries(test_soak PRIVATE srslam_apps GTest::gtest GTest::gtest_main)
 target_compile_definitions(test_soak PRIVATE SRSLAM_BINARY="$<TARGET_FILE:srslam>")
@@ -84,7 +84,7 @@ srslam_test(test_submap_joining)
 srslam_test(test_joining_matches_single_filter)
 srslam_test(test_submap_matches_reanchored_filter)
 srslam_test(test_render_world)
-# The catalogue of bad input and the frame faults of a video run (issue "Reliability"): they
+# The catalogue of bad input and the frame faults of a video run: they
 # run the built executable on small rendered loops.
 srslam_test(test_bad_input)
 add_dependencies(test_bad_input srslam)
@@ -95,7 +95,7 @@ foreach(t test_bad_input test_frame_faults test_viz_output)  # tests/support/ren
   target_compile_definitions(${t} PRIVATE SRSLAM_TEST_CACHE="${CMAKE_CURRENT_BINARY_DIR}/render_cache")
 endforeach()
 srslam_test(test_appearance_loops)
-# There and back on lab_wall (issue 6, item 8): a real sequence built in the test, 25–40 s.
+# There and back on lab_wall: a real sequence built in the test, 25–40 s.
 add_executable(test_there_and_back test_there_and_back.cpp)
 target_link_libraries(test_there_and_back PRIVATE srslam_apps GTest::gtest GTest::gtest_main)
 target_compile_definitions(test_there_and_back PRIVATE SRSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

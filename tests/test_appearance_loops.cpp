@@ -1,4 +1,4 @@
-// Appearance loop detection between submaps (issue 6, item 4), on synthetic records: ORB at
+// Appearance loop detection between submaps, on synthetic records: ORB at
 // given pixels (local/frontend/orb_appearance.hpp), the LSH appearance index (common/
 // appearance_index.hpp), and the mapper's appearance candidates through Sim(3) RANSAC and the
 // χ² gate (global/mapper/global_mapper.hpp). Descriptors are random bytes with noisy copies (a true
@@ -452,7 +452,7 @@ TEST(RecalledFeatures, StartWhenEnoughAreMatchedUpToTheirOwnBounds) {
   // 24 matched: room for one under max_visible_with_recalled.
   EXPECT_EQ(manager_decision(24, o), (std::vector<long>{1}));
   EXPECT_TRUE(manager_decision(25, o).empty());
-  // Too few matched: plain candidates start as before, in the caller's order (the front end
+  // Too few matched: plain candidates start as without recall, in the caller's order (the front end
   // puts the recalled ones first).
   o.max_new_per_frame = 4;
   o.max_recalled_per_frame = 4;

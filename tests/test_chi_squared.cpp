@@ -34,7 +34,7 @@ TEST(ChiSquared, AgreesWithWilsonHilfertyAtLargeDof) {
   const double c = 2.0 / (9.0 * k);
   EXPECT_NEAR(chi_squared_quantile(0.975, k), k * std::pow(1 - c + z * std::sqrt(c), 3), 0.05);
   EXPECT_NEAR(chi_squared_quantile(0.025, k), k * std::pow(1 - c - z * std::sqrt(c), 3), 0.05);
-  // The NEES bounds of 50 runs of a 6-DoF pose, as the Feature issue quotes them.
+  // The NEES bounds of 50 runs of a 6-DoF pose, as the consistency experiment uses them.
   EXPECT_NEAR(chi_squared_quantile(0.025, k) / 50, 5.08, 0.005);
   EXPECT_NEAR(chi_squared_quantile(0.975, k) / 50, 7.00, 0.005);
 }

@@ -1,5 +1,5 @@
 // Settings files reach cv::FileStorage only as YAML or JSON text: the input that crashed
-// OpenCV's XML parser (fuzz_calibration, session 4) and the other refusals each give one
+// OpenCV's XML parser (found by fuzz_calibration) and the other refusals each give one
 // InputError naming the file; YAML and JSON still parse.
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -81,7 +81,7 @@ TEST_F(SettingsStorage, YamlWithoutItsDirectiveIsRefusedSayingWhatItNeeds) {
   }
 }
 
-// fuzz_calibration, session 4: OpenCV's YAML parser never returned on this file.
+// Found by fuzz_calibration: OpenCV's YAML parser never returned on this file.
 TEST_F(SettingsStorage, DamagedYamlDirectiveIsRefusedBeforeOpenCvLoopsOnIt) {
   const std::string path = write("loop.yaml",
                                  "%YAML:1.Mtype_idL:1ix: !!opencv-\n   rows: 3\n   cols: 3\n   dt: f\n"

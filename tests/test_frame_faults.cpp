@@ -1,4 +1,4 @@
-// Lost tracking never kills a run (issue "Reliability", item 2): frame faults injected into a
+// Lost tracking never kills a run: frame faults injected into a
 // small rendered loop (datasets/frame_faults.hpp, `srslam run --inject-frame-fault`) each end
 // the current submap, and the run still completes.
 #include <cstdlib>

@@ -1,4 +1,4 @@
-// The submap system's central claim, on the real models (issue 5, ARCHITECTURE.md "Hand-off"):
+// The submap system's central claim, on the real models (local/submap/handoff.hpp):
 // joining two submaps of one simulated run gives the same estimate and covariance as one
 // filter over the same frames, up to linearisation.
 //
@@ -451,11 +451,11 @@ void expect_same_scene(const NoiseLevelResult& a, const NoiseLevelResult& b) {
 }
 
 // A guard at the runs' own noise (0.5 px), not the linearisation claim: bounds a little above
-// what was measured (session 6), so that a change that makes the hand-off, the export or the join
+// what it measures, so that a change that makes the hand-off, the export or the join
 // worse is seen. Against the oracle: 0.124 σ in the estimates (end camera 0.112 σ), covariance
 // within e^0.29 (end camera e^0.032). Against the world-frame filter: 0.098 σ (0.091 σ), e^0.41
-// (e^0.080). Earlier exports, against the world-frame filter: before the closing-frame hand-off
-// 0.27 σ, e^0.43; format 2 1.12 σ, e^0.46.
+// (e^0.080). Without the closing-frame hand-off, against the world-frame filter: 0.27 σ, e^0.43;
+// without the velocity link (export_handoff_velocity off) 1.12 σ, e^0.46.
 TEST(JoiningMatchesSingleFilter, AgreesAsMeasuredAtTheRunsNoise) {
   const NoiseLevelResult r = at_noise(0.5);
   ASSERT_GT(r.agreement.landmarks, 20);
@@ -476,7 +476,7 @@ TEST(JoiningMatchesSingleFilter, AgreesAsMeasuredAtTheRunsNoise) {
 // claim, so the ID → XYZ threshold does too (kConversionThresholdPerPixel: 0.1 at 0.5 px, the
 // default; 0.05 at 0.25 px): at a fixed threshold a feature becomes XYZ at the same relative
 // depth uncertainty at every noise level, a non-linearity that does not shrink.
-// Measured (session 6): estimate 0.124 → 0.041 σ (×0.33), covariance e^0.29 → e^0.079 (×0.27);
+// Measured 2026-12-17: estimate 0.124 → 0.041 σ (×0.33), covariance e^0.29 → e^0.079 (×0.27);
 // joined χ² 8.7 + 20.1 and 8.1 + 20.3 over 96 + 99 rows. Between them, 0.42 / 0.35 / 0.30 px:
 // 0.090 / 0.067 / 0.054 σ, e^0.18 / 0.13 / 0.10; 0.21 and 0.177 px (close after 112): 0.049 and
 // 0.040 σ, e^0.081 and 0.073. The world-frame filter does not shrink (0.098 → 0.068 σ, e^0.41 →
@@ -502,13 +502,13 @@ TEST(JoiningMatchesSingleFilter, DifferenceShrinksWithTheNoise) {
 }
 
 // The hand-off prior of a feature inherited in inverse depth is subtracted once (header of
-// local/submap/submap_builder.hpp). At 0.1 px with the scaled threshold the first submap closes after
+// local/submap/information_export.hpp). At 0.1 px with the scaled threshold the first submap closes after
 // frame 92 with every one of its 15 hand-off features still inverse depth, so without the
-// subtraction the join counts all their priors twice. Measured (session 7) against the oracle:
+// subtraction the join counts all their priors twice. Measured 2026-12-17 against the oracle:
 // without it 0.53 σ (end camera 0.50 σ), e^0.61 (end camera e^0.60); with it 0.057 σ, e^0.29
 // (end camera e^0.093). With the threshold at 1e-6 (nothing converted during the run, every
 // feature's depth mostly its prior's) at 0.5 px: 0.42 σ, e^0.61 without, 0.16 σ, e^0.19 with
-// (the session-6 attempt, subtracting after pushing the prior into X, gave 0.60 σ, e^1.48).
+// (subtracting after pushing the prior into X instead gives 0.60 σ, e^1.48).
 TEST(JoiningMatchesSingleFilter, InverseDepthHandOffPriorCountedOnce) {
   struct Case {
     double sigma_px;

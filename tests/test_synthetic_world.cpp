@@ -1,4 +1,4 @@
-// Properties the synthetic worlds promise (issue 2, item 7), checked on their output.
+// Properties the synthetic worlds promise, checked on their output.
 #include <gtest/gtest.h>
 
 #include <filesystem>

@@ -151,7 +151,7 @@ TEST(TrajectoryIo, RoundTripIsExactAndCommentsAreSkipped) {
 }
 
 // Found by fuzz_trajectory: a timestamp the reader accepts (any finite value) overflowed the
-// writer's line buffer, and the truncated line did not read back. Later (CI, session 3): the
+// writer's line buffer, and the truncated line did not read back. And: the
 // smallest subnormal was written as 4.9406564584124654e-324, which strtod flags ERANGE, and the
 // reader refused its own output.
 TEST(TrajectoryIo, ExtremeFiniteValuesReadBack) {

@@ -107,7 +107,7 @@ namespace {
 using RunOnImages = TempDirTest;
 
 // `srslam run` on an image folder with its calib.yaml: the video path of the pipeline writes
-// one pose per frame and the summary keys of the issue.
+// one pose per frame and the summary keys the README lists.
 TEST_F(RunOnImages, WritesEveryPoseAndTheFrameCounts) {
   const cv::Mat tex = plane_scene::texture(2000, 3.0, 6);
   const CameraIntrinsics k = plane_scene::intrinsics();

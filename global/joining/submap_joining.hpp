@@ -68,10 +68,10 @@ struct JoiningOptions {
   // is the scale drift per submap the pose graph allows too (odometry_log_scale_sigma, 0.02):
   // the filters' scale information is over-confident (the join's χ² of the first submap is
   // 680 on 189 rows on the 5 000-frame loop), and with the units held the join could not
-  // spread a loop's scale correction: measured in session 7 (README) the joined ATE was 0.38 m
+  // spread a loop's scale correction: measured 2026-12-17 the joined ATE was 0.38 m
   // instead of 0.10 m there, 0.74 instead of 0.08 m over 20 000 frames, 0.12 instead of 0.07 m
   // on loop seed 1. ≤ 0: no row, the relative scale left to the shared landmarks and
-  // velocities (what format 2 did).
+  // velocities.
   double handoff_log_scale_sigma = 0.02;
   // The gauge of the part holding this id; other parts keep their lowest id. Default: lowest.
   std::optional<long> fixed_base;

@@ -1,5 +1,5 @@
 #pragma once
-// Appearance of the features for loop detection between submaps (issue 6, item 4): a binary
+// Appearance of the features for loop detection between submaps: a binary
 // ORB descriptor (rotated BRIEF, 256 bits) at each feature's pixel in the image where the
 // feature started. The descriptor is cut once, at initialisation, beside the feature's patch
 // template, and travels with the submap record (Submap::appearance) to the global layer.

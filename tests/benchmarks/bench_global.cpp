@@ -1,5 +1,5 @@
 // Google Benchmark of the global layer: optimize() on a 1000-base Sim(3) loop graph with
-// noisy odometry that drifts in scale and about 50 noisy loops, the size the issue asks to
+// noisy odometry that drifts in scale and about 50 noisy loops, a size that must
 // solve in under 0.5 s; and one descriptor's lookup in the appearance index (what recall asks
 // per corner) against an exhaustive scan, as the number of stored submaps grows. `build/bin/bench_global`; not a test, nothing here passes or fails.
 #include <benchmark/benchmark.h>
