@@ -4,5 +4,6 @@ add_library(srslam_joining
   submap_factor.cpp
   submap_joining_cost.cpp
   submap_joining.cpp
+  submap_consistency.cpp
 )
 target_link_libraries(srslam_joining PUBLIC srslam_graph)
