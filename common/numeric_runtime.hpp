@@ -4,7 +4,7 @@
 namespace srslam {
 
 // - No Eigen GEMM threads: parallelism lives at the sigma-point level (OpenMP), and Eigen's
-//   own threading competed with it and measured slower (ARCHITECTURE.md, build notes).
+//   own threading competed with it and measured slower (docs/findings.md).
 // - Denormals flushed to zero: the factor's far off-diagonal entries decay through the
 //   subnormal range in the first frames, where each operation on them costs ~100 cycles.
 // - Large temporaries kept off mmap: the filters allocate and free matrices of a few hundred

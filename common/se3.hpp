@@ -2,7 +2,7 @@
 // Rigid motions x ↦ R·x + t and their exponential map.
 //
 // Tangent ξ = [ρ; φ]: translation part first, rotation second. Perturbations are on the
-// right, T·Exp(δ), as for SO3 (ALGORITHM.md §1).
+// right, T·Exp(δ), as for SO3 (docs/algorithm.md §1).
 #include <Eigen/Core>
 
 #include "common/so3.hpp"

@@ -1,7 +1,7 @@
 #pragma once
 // Rotations of 3-space and their exponential map.
 //
-// Tangent convention (ALGORITHM.md §1): a rotation is perturbed on the right, R·Exp(δφ), so
+// Tangent convention (docs/algorithm.md §1): a rotation is perturbed on the right, R·Exp(δφ), so
 // the Jacobian the filters and the residuals need is the right Jacobian Jr:
 //   Exp(w + δ) ≈ Exp(w)·Exp(Jr(w) δ),   Exp(w + δ) ≈ Exp(Jl(w) δ)·Exp(w).
 // Everything here is double precision; templated residuals carry their own code.

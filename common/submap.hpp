@@ -1,7 +1,7 @@
 #pragma once
 // The Submap record: everything the global layer knows about a closed local map, and
 // everything a resumed run needs to start the next one. The global layer never sees a
-// filter; it sees this (ARCHITECTURE.md).
+// filter; it sees this (docs/architecture.md).
 //
 // Frames: each submap has its own base frame B, the camera pose at the moment the submap
 // opened (exact by construction). Poses are T_B_C (camera → base); feature positions are in B.
@@ -73,13 +73,13 @@ struct Submap {
   bool exports_start_velocity = false;
   Eigen::Matrix<double, 6, 1> start_velocity = Eigen::Matrix<double, 6, 1>::Zero();
 
-  // Square-root information of what this submap's own measurements added (ALGORITHM.md §9),
+  // Square-root information of what this submap's own measurements added (docs/algorithm.md §11),
   // over the exported error vector
   //   e = [δX_1 … δX_m (3 each, `features` order) | δr (3) | δφ (3)
   //        | δv_end δω_end (6, if exports_end_velocity) | δv_start δω_start (6, if exports_start_velocity)],
   //   X_true = X̂ + δX,  r_true = r̂ + δr,  R_true = R̂·Exp(δφ),  v_true = v̂ + δv,  ω_true = ω̂ + δω,
   // where (R̂, r̂) is end_pose_base: the position error is additive in the base frame and the
-  // rotation error is on the right, the filter's own convention (ALGORITHM.md §1). A residual
+  // rotation error is on the right, the filter's own convention (docs/algorithm.md §1). A residual
   // "estimate minus model", [X̂ − X; r̂ − r; Log(Rᵀ R̂); v̂ − v; ω̂ − ω], has the same information
   // to first order. Upper triangular, one row per kept direction (rows ≤ columns). A record
   // without velocities (both flags false) has the 3m + 6 columns of format 2.

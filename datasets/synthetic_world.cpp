@@ -30,7 +30,7 @@ std::mt19937_64 make_stream(uint64_t seed, uint64_t stream) {
   return std::mt19937_64(seq);
 }
 
-// The motion model of ALGORITHM.md §1 (constant velocity in the camera frame, velocity
+// The motion model of docs/algorithm.md §1 (constant velocity in the camera frame, velocity
 // impulses n applied at mid-step), so the filters' model is exact for the truth.
 TruePose constant_velocity_step(const TruePose& p, Eigen::Vector3d* v, Eigen::Vector3d* w,
                                 const Eigen::Vector3d& n_v, const Eigen::Vector3d& n_w, double dt) {

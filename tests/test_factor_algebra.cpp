@@ -176,7 +176,7 @@ TEST(RankOne, WeightedScalesByRootOfWeightOnce) {
 }
 
 // A factor of rank n − 3 whose last three columns copy the first three, the shape of an
-// inverse-depth initialisation (T_FO = r, ALGORITHM.md §5).
+// inverse-depth initialisation (T_FO = r, docs/algorithm.md §5).
 MatrixXd factor_with_trailing_copies(Index n, std::mt19937& rng) {
   MatrixXd B = gaussian(2 * n, n, rng);
   B.rightCols(3) = B.leftCols(3);
@@ -296,7 +296,7 @@ TEST(RankMDowndate, BlockedAndSequentialFailAtTheSameScale) {
 // A real Kalman update: U = K·S_yᵀ, i.e. A = S Hᵀ S_y⁻¹ with S_yᵀS_y = HPHᵀ + r²I. The downdated
 // covariance is positive definite for every r > 0, but as r shrinks it loses M directions and
 // rounding decides; both forms must give up at the same noise level, not 100× apart (which is
-// what keeping Ω = F⁻¹F⁻ᵀ as a matrix did, ALGORITHM.md §4).
+// what keeping Ω = F⁻¹F⁻ᵀ as a matrix did, docs/algorithm.md §4).
 TEST(RankMDowndate, BlockedAndSequentialFailAtTheSameMeasurementNoise) {
   const Index n = 150;
   const Index m = 24;

@@ -1,4 +1,4 @@
-// Inverse depth → XYZ conversion (ALGORITHM.md §6), each form against an oracle written
+// Inverse depth → XYZ conversion (docs/algorithm.md §5), each form against an oracle written
 // independently of the code under test: the plain dense unscented transform of the whole state
 // through g (identity except X = T_FO + m/ρ on the entry), with L = N and sums as in the books.
 #include <gtest/gtest.h>

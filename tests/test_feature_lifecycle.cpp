@@ -1,4 +1,4 @@
-// Adding inverse-depth features and deleting features (ALGORITHM.md §5, §6), each against an
+// Adding inverse-depth features and deleting features (docs/algorithm.md §5), each against an
 // oracle of feature_lifecycle_oracles.hpp: the plain dense unscented transform of the
 // extended pdf in the final state order (SRUKF and UKF forms), a finite-difference Jacobian
 // (EKF form), and the dropped rows and columns of P = SᵀS (deletion).
@@ -278,7 +278,7 @@ TEST(Initialisation, BatchAgreesWithOneAtATimeUpToFourthOrder) {
 
 // θ is singular where the ray is the map's vertical (cos φ = 0). There the paper's negative W0
 // can make the angles' covariance indefinite: both unscented forms refuse it, in the same way,
-// so the lockstep recovery of ALGORITHM.md §8 (redo in the central form) applies, and the
+// so the lockstep recovery of docs/algorithm.md §6 (redo in the central form) applies, and the
 // central form, semidefinite by construction, goes through.
 TEST(Initialisation, NearTheVerticalThePaperWeightsFailInBothFormsAndTheCentralFormDoesNot) {
   const PinholeRadTanCamera& cam = distorted_camera();

@@ -1,4 +1,4 @@
-// The paper's central claim, made exact (ALGORITHM.md §7): over a 500-frame tumble run in
+// The paper's central claim, made exact (docs/algorithm.md §7): over a 500-frame tumble run in
 // lockstep, the structured SRUKF, the dense-QR SRUKF and the plain UKF keep the same mean and
 // covariance. The map is in the state from the start (test_filter_lifecycle_identity adds and removes features).
 #include <gtest/gtest.h>

@@ -1,6 +1,6 @@
 // Properties of the filters of local/ that the lockstep identity test (test_filter_identity)
 // does not isolate, each against an oracle written here, independently of the code under test:
-//   - the structured predict (ALGORITHM.md §3) against the dense sigma-point covariance and
+//   - the structured predict (docs/algorithm.md §3) against the dense sigma-point covariance and
 //     the dense-QR filter, for every weight scheme;
 //   - the additive-noise update against the paper's augmented-noise update (§4 item 2);
 //   - EKF ≡ UKF ≡ SRUKF where the model is linear, and the EKF as the O(σ²) limit of the UKF;

@@ -1,4 +1,4 @@
-// Numerical failure is an event (ALGORITHM.md §8): a failing downdate is reported with its row
+// Numerical failure is an event (docs/algorithm.md §6): a failing downdate is reported with its row
 // and recovered in the central form, in lockstep; and results do not depend on the OpenMP
 // thread count.
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-// The shared models of local/ (ALGORITHM.md §1): the motion model with its re-referencing and
+// The shared models of local/ (docs/algorithm.md §1): the motion model with its re-referencing and
 // the EKF's Jacobians, and the pixel measurement of XYZ and inverse-depth entries through the
 // distorted synthetic camera. Jacobians are checked against central differences of the very
 // functions they belong to; the re-referencing against the absolute rotation it must preserve.

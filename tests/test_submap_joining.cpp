@@ -3,7 +3,7 @@
 // Linear oracles first: with rotations and scales held exact the problem is linear in the
 // translations and landmarks, and the joined estimate and covariance must equal the closed-form
 // weighted least squares built independently here from the same informations (joining ≡ adding
-// informations, ALGORITHM.md §9). Then the analytic Jacobians against central differences,
+// informations, docs/algorithm.md §11). Then the analytic Jacobians against central differences,
 // the marginalisation of a submap with no next base, a 20-submap monocular loop with scale
 // drift started from the pose graph's estimates, determinism and bad input. All seeded.
 #include <gtest/gtest.h>

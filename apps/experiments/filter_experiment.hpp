@@ -1,6 +1,6 @@
 #pragma once
 // Running the paper's filters side by side on one dataset: the map they start from, the
-// measurements of each frame, and lockstep (ALGORITHM.md §7): every discrete decision is
+// measurements of each frame, and lockstep (docs/algorithm.md §7): every discrete decision is
 // taken once, by the reference filter, and applied to all, so that a comparison measures
 // the filters and not a threshold.
 #include <Eigen/Core>
@@ -41,10 +41,10 @@ ExperimentStart build_xyz_start(const Dataset& data, const XyzMapOptions& option
 // observed in it, at most max_observed of them, in the order of the observations.
 FrameMeasurements frame_measurements(const Dataset& data, long frame, const MapLayout& layout, size_t max_observed);
 
-// Camera-pose NEES against the truth, e = [r_true − r_est; Log(R_estᵀ R_true)] (ALGORITHM.md §1).
+// Camera-pose NEES against the truth, e = [r_true − r_est; Log(R_estᵀ R_true)] (docs/algorithm.md §1).
 double camera_pose_nees(const Filter& filter, const StampedPose& truth);
 
-// Normwise relative differences of two filters' mean and covariance (ALGORITHM.md §7).
+// Normwise relative differences of two filters' mean and covariance (docs/algorithm.md §7).
 double relative_mean_difference(const Filter& a, const Filter& b);
 double relative_covariance_difference(const Filter& a, const Filter& b);
 

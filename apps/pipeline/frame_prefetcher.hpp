@@ -1,5 +1,5 @@
 #pragma once
-// Decoding on its own thread (ARCHITECTURE.md: decoding lab_wall runs at about 370 frames/s
+// Decoding on its own thread (docs/architecture.md: decoding lab_wall runs at about 370 frames/s
 // on one core, the ceiling of a whole run if it shared the tracker's core). A bounded queue
 // between the decoder and the tracker keeps memory flat.
 #include <condition_variable>

@@ -1,5 +1,5 @@
 #pragma once
-// The global layer beside the tracker (ARCHITECTURE.md): closed submaps go into a queue that
+// The global layer beside the tracker (docs/architecture.md): closed submaps go into a queue that
 // a thread of its own feeds to the GlobalMapper, so the tracker never waits for a solve. In
 // deterministic mode the same calls are made inline, in the same order, at each submap close.
 //

@@ -10,7 +10,7 @@
 //
 // Only plain double arrays cross into Ceres-owned objects: Debian's Ceres was compiled without
 // -march=native and we are not, so no Eigen type whose alignment could differ is stored there
-// (ARCHITECTURE.md, build notes).
+// (docs/findings.md).
 #include <ceres/manifold.h>
 #include <ceres/sized_cost_function.h>
 

@@ -1,5 +1,5 @@
 #pragma once
-// The 7-DoF pose graph over submap bases (ARCHITECTURE.md, "The global problems").
+// The 7-DoF pose graph over submap bases (docs/architecture.md).
 //
 // A node is a base pose T_W_B (base → world) as a Sim3: monocular submaps each carry their
 // own scale, so the graph must be free to move it. An edge measures Z_ij ≈ T_W_Bi⁻¹·T_W_Bj,
@@ -43,7 +43,7 @@ enum class RobustLoss { kNone, kHuber, kCauchy };
 
 struct Sim3PoseGraphOptions {
   int max_iterations = 50;  // per solve, Levenberg–Marquardt iterations
-  int threads = 1;          // the filter competes for the two cores (ARCHITECTURE.md)
+  int threads = 1;          // the filter competes for the two cores (docs/architecture.md)
   bool verbose = false;
   RobustLoss loop_loss = RobustLoss::kHuber;
   // Where the loss leaves the quadratic, in whitened units (standard deviations of the

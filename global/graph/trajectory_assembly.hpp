@@ -1,6 +1,6 @@
 #pragma once
 // The per-frame trajectory from the submaps and the global layer's base poses: every frame's
-// camera pose T_B_C in its submap's base, carried into the world by T_W_B (ARCHITECTURE.md,
+// camera pose T_B_C in its submap's base, carried into the world by T_W_B (docs/architecture.md,
 // outputs: trajectory.txt has every frame).
 //
 // T_W_B is a similarity and T_B_C rigid, so T_W_C = T_W_B·T_B_C is a similarity with T_W_B's

@@ -1,7 +1,7 @@
 #pragma once
-// Submap joining (ARCHITECTURE.md, "The global problems"): one least-squares problem over
+// Submap joining (docs/architecture.md): one least-squares problem over
 // every submap base and every global landmark, in which each closed submap contributes its
-// own exported information (ALGORITHM.md §9) as a single whitened residual block. This is
+// own exported information (docs/algorithm.md §11) as a single whitened residual block. This is
 // what turns a set of submaps into one map; the pose graph only supplies the starting point.
 //
 // Variables. Each base T_W_Bi is a Sim3 in an 8-double block with Sim3Manifold (right

@@ -1,5 +1,5 @@
 #pragma once
-// The joining half of the global layer's schedule (ARCHITECTURE.md, "The global problems"):
+// The joining half of the global layer's schedule (docs/architecture.md):
 // it keeps every closed Submap record (the pose graph keeps only feature positions) and, when
 // asked, solves the submap-joining problem (global/joining/submap_joining.hpp) started from the pose
 // graph's current answer: the GlobalMapper's base poses and world landmarks. The mapper's

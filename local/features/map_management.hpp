@@ -2,7 +2,7 @@
 // Which features to add, delete and convert, frame by frame. Policy only: the manager reads
 // the predicted measurements and the match results and returns decisions; the caller applies
 // them to its filter (or, in lockstep, to every filter at once), so that one decision is
-// taken once (ALGORITHM.md §7).
+// taken once (docs/algorithm.md §7).
 //
 // The anchors are SceneLib's and Civera et al.'s policies:
 //   - keep between min and max visible features; when fewer are matched, start new ones in

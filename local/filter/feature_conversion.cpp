@@ -193,7 +193,7 @@ FeatureStatus convert_to_xyz_factor(long id, const ConversionOptions& opt, Filte
   status = point_sigma_points(w, *state, o, S, &p);
   if (!status.ok) return status;
 
-  // Pairing (ALGORITHM.md §3): W_i[(a)(a)ᵀ + (b)(b)ᵀ] = D Dᵀ + Σ Σᵀ with a, b = Y± − ref,
+  // Pairing (docs/algorithm.md §3): W_i[(a)(a)ᵀ + (b)(b)ᵀ] = D Dᵀ + Σ Σᵀ with a, b = Y± − ref,
   // D = h(Y⁺ − Y⁻), Σ = h(Y⁺ + Y⁻ − 2 ref), h = √(W_i/2). In every other state Y± = x ± γ S_i, so
   // D is S_i itself (2hγ = √(2W_i)γ = 1) and Σ is zero: only the 3 new columns are computed.
   const double h = std::sqrt(0.5 * w.w_i);

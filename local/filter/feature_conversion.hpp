@@ -1,5 +1,5 @@
 #pragma once
-// Inverse depth → XYZ conversion (ALGORITHM.md §6; Civera, Davison and Montiel 2008). An
+// Inverse depth → XYZ conversion (docs/algorithm.md §5; Civera, Davison and Montiel 2008). An
 // inverse-depth entry [θ, φ, ρ, T_FO] (6) becomes the point X = T_FO + m(θ, φ)/ρ (3) once its
 // depth is well enough known that the Euclidean form is as linear as the inverse-depth one:
 // the linearity index below falls under a threshold (0.1 by default). The entry keeps its id
@@ -31,7 +31,7 @@ using Vector6d = Eigen::Matrix<double, 6, 1>;
 struct ConversionOptions {
   double linearity_threshold = 0.1;  // Civera et al.'s L_d below which the entry converts
   SigmaScheme sigma_scheme;          // unscented forms only, with L = N (the state dimension)
-  bool central_form = false;         // the recovery form of ALGORITHM.md §8 (no W0 term)
+  bool central_form = false;         // the recovery form of docs/algorithm.md §6 (no W0 term)
 };
 
 // The options a filter configured with `filter` uses.
@@ -65,7 +65,7 @@ bool needs_conversion(const FilterState& state, size_t entry_index,
 Eigen::Matrix<double, 6, 6> entry_covariance_from_factor(const Eigen::MatrixXd& S, Eigen::Index offset);
 
 // SRUKF. S is the upper factor of the state (N × N). Only the 6 entry columns are transformed:
-// each row i of S gives the pair f(e ± γ S_i,e); paired as in ALGORITHM.md §3 its difference
+// each row i of S gives the pair f(e ± γ S_i,e); paired as in docs/algorithm.md §3 its difference
 // row replaces the 6 columns by 3 and keeps S_i elsewhere exactly (√(2W_i)·γ = 1), its sum row
 // lives in the 3 new columns only. The rows before the entry stay upper triangular (their pivots
 // are in earlier columns); the entry's 6 rows and the sum rows are folded into the trailing

@@ -1,5 +1,5 @@
 #pragma once
-// Deleting features is marginalising them (ALGORITHM.md §6): their rows of the mean and their
+// Deleting features is marginalising them (docs/algorithm.md §5): their rows of the mean and their
 // rows and columns of the covariance go; what remains is the exact marginal. Later entries
 // move up in the state (their offsets shift), every entry keeps its id.
 //

@@ -159,7 +159,7 @@ FeatureStatus new_columns(const PinholeRadTanCamera& camera, const InverseDepthI
   if (!status.ok) return status;
   const VectorXd& ref = w.about_central ? a.center : a.mean;
 
-  // Pairing each (+, −) sigma point and rotating by [1 1; 1 −1]/√2 (ALGORITHM.md §3): the
+  // Pairing each (+, −) sigma point and rotating by [1 1; 1 −1]/√2 (docs/algorithm.md §3): the
   // difference rows of the old rows carry S exactly (√(2Wi)·γ = 1), so only the new columns
   // are computed; everything else joins Y, whose QR is the new rows. T_FO = r is linear: its
   // columns are S's r columns in the old rows and exactly zero in Y.

@@ -1,5 +1,5 @@
 #pragma once
-// Undelayed inverse-depth initialisation of k features at once (ALGORITHM.md §5; Montiel,
+// Undelayed inverse-depth initialisation of k features at once (docs/algorithm.md §5; Montiel,
 // Civera and Davison 2006; Holmes, Klein and Murray 2008 §IV-B), in the form of each filter.
 //
 // The pdf [x; y(2k); ρ0(k)] with factor blkdiag(S, σ_px I, σ_ρ I) goes through g, which is the
@@ -24,7 +24,7 @@ struct InverseDepthInitOptions {
   double sigma_rho = 1.0;       // 1/m
   double sigma_pixel_px = 1.0;  // the filter's pixel noise
   SigmaScheme sigma_scheme;     // unscented forms only, with L = N + 3k
-  bool central_form = false;    // the recovery form of ALGORITHM.md §8 (no W0 term)
+  bool central_form = false;    // the recovery form of docs/algorithm.md §6 (no W0 term)
 };
 
 // The options a filter configured with `filter` uses (its pixel noise and sigma scheme).

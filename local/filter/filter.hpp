@@ -43,7 +43,7 @@ struct PredictedMeasurements {
   std::vector<Eigen::Matrix2d> innovation_covariance;  // the search regions
 };
 
-// A step that needed a numerical recovery is counted, not failed (ALGORITHM.md §8).
+// A step that needed a numerical recovery is counted, not failed (docs/algorithm.md §6).
 enum class StepForm {
   automatic,       // the configured scheme; on failure, redo in the central form
   configured,      // the configured scheme only (lockstep follower of a step that did not recover)
@@ -79,16 +79,16 @@ class Filter {
   virtual StepResult update(const std::vector<size_t>& chosen, const Eigen::VectorXd& z,
                             StepForm form = StepForm::automatic) = 0;
 
-  // Undelayed inverse-depth initialisation of several features at once (ALGORITHM.md §5); the
+  // Undelayed inverse-depth initialisation of several features at once (docs/algorithm.md §5); the
   // new entries go in front of the camera block. `central` asks for the recovery form.
   virtual FeatureStatus add_inverse_depth_features(const std::vector<NewFeature>& features, bool central) = 0;
   // Deletion is marginalisation; the other features keep their ids.
   virtual FeatureStatus delete_features(const std::vector<long>& ids) = 0;
-  // Inverse depth → XYZ for one entry (ALGORITHM.md §6); it keeps its id and place.
+  // Inverse depth → XYZ for one entry (docs/algorithm.md §5); it keeps its id and place.
   virtual FeatureStatus convert_to_xyz(long id, bool central) = 0;
 
   // Snapshots, so that a lockstep step can be undone in every filter when one of them needs
-  // the recovery form (ALGORITHM.md §7). restore() takes a clone of the same filter type.
+  // the recovery form (docs/algorithm.md §7). restore() takes a clone of the same filter type.
   virtual std::unique_ptr<Filter> clone() const = 0;
   virtual void restore(const Filter& snapshot) = 0;
 

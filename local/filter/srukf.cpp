@@ -43,7 +43,7 @@ bool SrukfFilter::update_state(const MeasurementDeviations& d, const SigmaWeight
                                std::string* why) {
   Eigen::MatrixXd Sy;
   if (!innovation_factor(d, w, &Sy, why)) return false;
-  // U = Sᵀ A with A = γ W D S_y⁻¹: the downdate and the mean need A only (ALGORITHM.md §4.6).
+  // U = Sᵀ A with A = γ W D S_y⁻¹: the downdate and the mean need A only (docs/algorithm.md §4).
   const Eigen::MatrixXd A =
       Sy.triangularView<Eigen::Upper>().solve<Eigen::OnTheRight>((w.gamma * w.w_i) * d.difference);
   const Eigen::VectorXd t = Sy.transpose().triangularView<Eigen::Lower>().solve(innov);

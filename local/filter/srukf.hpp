@@ -1,6 +1,6 @@
 #pragma once
 #include <memory>
-// The structured square-root UKF (Holmes, Klein, Murray 2008; ALGORITHM.md §3–4):
+// The structured square-root UKF (Holmes, Klein, Murray 2008; docs/algorithm.md §3–4):
 //   predict in O(N·c²): pairing the ± deviations leaves S_mm untouched and only a QR of the
 //   camera columns remains;
 //   update in O(N²·M): the level-3 semiseparable downdate S' = T S, never forming U.
@@ -21,7 +21,7 @@ class SrukfFilter final : public SrukfDenseFilter {
                     std::string* why) override;
 };
 
-// The pairing of ALGORITHM.md §3 on its own, for tests and the benchmark: the new factor from
+// The pairing of docs/algorithm.md §3 on its own, for tests and the benchmark: the new factor from
 // the old one and the propagated cameras, with the map block copied and exact zeros below it.
 bool predict_structured(Eigen::MatrixXd* S, const PropagatedCameras& cams, const SigmaWeights& w, std::string* why);
 

@@ -62,7 +62,7 @@ Eigen::Matrix2d target_deviation_covariance(const SigmaProjections& p, size_t ta
 std::vector<Eigen::Index> measurement_columns(const std::vector<size_t>& targets);
 
 // The weights of a step: the configured scheme, or its central form (the recovery of
-// ALGORITHM.md §8: same γ and W_i, covariance about χ0, semidefinite by construction).
+// docs/algorithm.md §6: same γ and W_i, covariance about χ0, semidefinite by construction).
 SigmaWeights step_weights(const SigmaScheme& configured, long dimension, bool central);
 
 }  // namespace srslam

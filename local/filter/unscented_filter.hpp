@@ -36,7 +36,7 @@ class UnscentedFilter : public Filter {
   double pixel_variance() const { return options_.sigma_pixel_px * options_.sigma_pixel_px; }
 
  private:
-  // Runs `attempt` in the form asked for, falling back to the central form as ALGORITHM.md §8 says.
+  // Runs `attempt` in the form asked for, falling back to the central form as docs/algorithm.md §6 says.
   template <typename Attempt>
   StepResult run_with_recovery(StepForm form, Attempt attempt);
 

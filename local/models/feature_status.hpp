@@ -1,5 +1,5 @@
 #pragma once
-// Outcome of adding or deleting features. As with FactorStatus (ALGORITHM.md §8), a failure is
+// Outcome of adding or deleting features. As with FactorStatus (docs/algorithm.md §6), a failure is
 // an event the filter handles and counts, never an exception or an assert: the state and its
 // covariance are left exactly as they were, so the caller can retry in another form.
 #include <Eigen/Core>

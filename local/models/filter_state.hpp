@@ -1,5 +1,5 @@
 #pragma once
-// The state every filter shares: map first, camera last (ALGORITHM.md §1). The ordering is
+// The state every filter shares: map first, camera last (docs/algorithm.md §1). The ordering is
 // what makes the structured predict and the inverse-depth initialisation cheap.
 //   x = [ X_1 … X_m | r(3) δφ(3) v(3) ω(3) ]
 // A map entry is an XYZ point (3) or an inverse-depth point stored as [θ(2), ρ, T_FO(3)].

@@ -1,6 +1,6 @@
 #pragma once
 // Pixel measurement of a point through the calibrated camera, distortion included
-// (ALGORITHM.md §1). One implementation serves every filter: the unscented filters call it
+// (docs/algorithm.md §1). One implementation serves every filter: the unscented filters call it
 // per sigma point, the EKF asks for its Jacobians as well.
 #include <Eigen/Core>
 

@@ -1,5 +1,5 @@
 #pragma once
-// Constant velocity in the camera frame with velocity impulses (ALGORITHM.md §1):
+// Constant velocity in the camera frame with velocity impulses (docs/algorithm.md §1):
 //   r' = r + R (v + n_v/2) δt,  R' = R Exp((ω + n_ω/2) δt),  v' = v + n_v,  ω' = ω + n_ω,
 // with R = R_E Exp(δφ). The re-referencing to the next R_E is part of the function, so every
 // sigma point is re-expressed the same way and the covariance is transformed, not just the mean.

@@ -1,5 +1,5 @@
 #pragma once
-// Sigma-point weights (ALGORITHM.md §2). Every scheme here has √(2W_i)·γ = 1, which the
+// Sigma-point weights (docs/algorithm.md §2). Every scheme here has √(2W_i)·γ = 1, which the
 // structured predict relies on: the map rows of the paired deviations are exactly S_mm.
 #include <string>
 

@@ -1,5 +1,5 @@
 #pragma once
-// Outcome of a factor operation (ALGORITHM.md §8): numerical failure is an event the filter
+// Outcome of a factor operation (docs/algorithm.md §6): numerical failure is an event the filter
 // handles and counts, not an exception or a crash. failed_index names the row (state index)
 // whose pivot would have become non-positive, so the caller can log where it happened.
 #include <Eigen/Core>

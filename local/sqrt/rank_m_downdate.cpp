@@ -95,7 +95,7 @@ void downdate_small_factor(MatrixXd& L, const VectorXd& w, double delta, VectorX
   }
 }
 
-// Forward pass of ALGORITHM.md §4 item 6. Keeps F rather than Ω = F⁻¹F⁻ᵀ: updating Ω as a
+// Forward pass of docs/algorithm.md §4. Keeps F rather than Ω = F⁻¹F⁻ᵀ: updating Ω as a
 // matrix loses digits and fails at a 100× larger measurement noise (measured).
 FactorStatus semiseparable_generators(const MatrixXd& A, SemiseparableFactor* out) {
   const Index n = A.rows();

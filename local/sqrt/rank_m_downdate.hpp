@@ -1,6 +1,6 @@
 #pragma once
 // Rank-M downdates of an upper square-root factor: the covariance step of the SRUKF update
-// (ALGORITHM.md §4 items 5–6), where the time of the whole filter goes.
+// (docs/algorithm.md §4), where the time of the whole filter goes.
 #include <Eigen/Core>
 
 #include "local/sqrt/factor_status.hpp"

@@ -1,5 +1,5 @@
 #pragma once
-// Rank-one modifications of an upper triangular square-root factor (ALGORITHM.md §1:
+// Rank-one modifications of an upper triangular square-root factor (docs/algorithm.md §1:
 // P = SᵀS, S upper, rows are square-root directions).
 //
 // Every routine skips the leading zero entries of v: rows before the first non-zero of v are

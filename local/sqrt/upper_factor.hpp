@@ -1,5 +1,5 @@
 #pragma once
-// Upper square-root factors in canonical form (ALGORITHM.md §5): positive pivots on the
+// Upper square-root factors in canonical form (docs/algorithm.md §5): positive pivots on the
 // diagonal, and a row whose pivot is zero is exactly zero. That makes the factor of a
 // semidefinite covariance unique, the same from a QR of deviations (SRUKF) as from a
 // semidefinite Cholesky of the covariance (UKF), which the UKF ≡ SRUKF identity needs:

@@ -87,7 +87,7 @@ void BM_CholeskySemidefinite(benchmark::State& st) {  // the UKF's factorisation
   for (auto _ : st) benchmark::DoNotOptimize(cholesky_upper_semidefinite(P, &S).ok);
 }
 
-// The SRUKF's feature operations (ALGORITHM.md §5–6) on a map of XYZ points in front of a
+// The SRUKF's feature operations (docs/algorithm.md §5) on a map of XYZ points in front of a
 // camera at the origin, state size ≈ n (12 + 3·points, as `srslam bench` rounds it), with a
 // correlated upper factor. `inverse_depth` puts one inverse-depth entry first (0) or last (1)
 // in the map, or none (−1).

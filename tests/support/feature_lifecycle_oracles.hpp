@@ -1,6 +1,6 @@
 #pragma once
 // Oracles and random cases of test_feature_lifecycle, written independently of the code under
-// test: the extension function g of ALGORITHM.md §5 in the final state order and the plain
+// test: the extension function g of docs/algorithm.md §5 in the final state order and the plain
 // dense unscented transform through it.
 #include <gtest/gtest.h>
 
@@ -132,7 +132,7 @@ inline std::vector<NewFeature> random_features(std::mt19937_64& rng, const Pinho
   return f;
 }
 
-// g of ALGORITHM.md §5 on the extended vector z = [x; y(2k); ρ0(k)], straight into the final
+// g of docs/algorithm.md §5 on the extended vector z = [x; y(2k); ρ0(k)], straight into the final
 // order [map | (θ, φ, ρ, T_FO)_j | camera].
 inline VectorXd extension_function(const PinholeRadTanCamera& cam, const FilterState& st, Index k, const VectorXd& z) {
   const Index N = st.x.size(), c = st.layout.camera_offset();

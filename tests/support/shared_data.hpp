@@ -1,5 +1,5 @@
 #pragma once
-// Where the shared data for tests lives (ARCHITECTURE.md, "Data for tests"): SRSLAM_DATA, else
+// Where the shared data for tests lives (docs/architecture.md): SRSLAM_DATA, else
 // ../shared/datasets beside the source tree. A test whose data is absent skips, saying so.
 #include <cstdlib>
 #include <string>
