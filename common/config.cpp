@@ -14,19 +14,32 @@ ConfigReader::ConfigReader(const std::string& path) : path_(path) {
   open_settings_storage(*fs_, path, "config file");
   const cv::FileNode root = fs_->root();
   if (!root.isMap() && !root.empty()) throw InputError(path + ": top level must be a map of keys");
-  if (root.isMap())  // keys() of an empty document's root throws a cv::Exception
-    for (const std::string& key : root.keys()) present_.insert(key);
+  if (root.isMap()) add_keys(root, "");  // keys() of an empty document's root throws a cv::Exception
 }
 
 ConfigReader::~ConfigReader() = default;
 
+void ConfigReader::add_keys(const cv::FileNode& map, const std::string& prefix) {
+  for (const std::string& name : map.keys()) {
+    const cv::FileNode child = map[name];
+    const std::string key = prefix + name;
+    if (child.isMap()) {  // a section; an empty one ("submap: {}") holds no key
+      if (!child.empty()) add_keys(child, key + ".");
+      continue;
+    }
+    if (present_.count(key)) throw InputError(path_ + ": key '" + key + "' is given twice");
+    present_.emplace(key, std::make_unique<cv::FileNode>(child));
+  }
+}
+
+const cv::FileNode& ConfigReader::node(const std::string& key) const { return *present_.at(key); }
+
 double ConfigReader::get_double(const std::string& key, double default_value) {
   used_.insert(key);
   if (!present_.count(key)) return default_value;
-  const cv::FileNode node = (*fs_)[key];
-  if (!node.isReal() && !node.isInt())
-    throw InputError(path_ + ": key '" + key + "': not a number");
-  const double v = static_cast<double>(node);
+  const cv::FileNode& n = node(key);
+  if (!n.isReal() && !n.isInt()) throw InputError(path_ + ": key '" + key + "': not a number");
+  const double v = static_cast<double>(n);
   if (!std::isfinite(v)) throw InputError(path_ + ": key '" + key + "': not a finite number");
   return v;
 }
@@ -34,22 +47,22 @@ double ConfigReader::get_double(const std::string& key, double default_value) {
 int ConfigReader::get_int(const std::string& key, int default_value) {
   used_.insert(key);
   if (!present_.count(key)) return default_value;
-  const cv::FileNode node = (*fs_)[key];
-  if (!node.isInt()) throw InputError(path_ + ": key '" + key + "': not an integer");
-  return static_cast<int>(node);
+  const cv::FileNode& n = node(key);
+  if (!n.isInt()) throw InputError(path_ + ": key '" + key + "': not an integer");
+  return static_cast<int>(n);
 }
 
 bool ConfigReader::get_bool(const std::string& key, bool default_value) {
   used_.insert(key);
   if (!present_.count(key)) return default_value;
-  const cv::FileNode node = (*fs_)[key];
-  if (node.isInt()) {
+  const cv::FileNode& n = node(key);
+  if (n.isInt()) {
     // Only 0 and 1, as the message below says: a 2 or -1 is more likely a misplaced number.
-    const int i = static_cast<int>(node);
+    const int i = static_cast<int>(n);
     if (i == 0 || i == 1) return i == 1;
   }
-  if (node.isString()) {
-    const std::string s = static_cast<std::string>(node);
+  if (n.isString()) {
+    const std::string s = static_cast<std::string>(n);
     if (s == "true") return true;
     if (s == "false") return false;
   }
@@ -59,14 +72,24 @@ bool ConfigReader::get_bool(const std::string& key, bool default_value) {
 std::string ConfigReader::get_string(const std::string& key, const std::string& default_value) {
   used_.insert(key);
   if (!present_.count(key)) return default_value;
-  const cv::FileNode node = (*fs_)[key];
-  if (!node.isString()) throw InputError(path_ + ": key '" + key + "': not a string");
-  return static_cast<std::string>(node);
+  const cv::FileNode& n = node(key);
+  if (!n.isString()) throw InputError(path_ + ": key '" + key + "': not a string");
+  return static_cast<std::string>(n);
+}
+
+void ConfigReader::refuse_key(const std::string& key, const std::string& why) const {
+  if (present_.count(key)) throw InputError(path_ + ": key '" + key + "' " + why);
 }
 
 void ConfigReader::finish() const {
-  for (const std::string& key : present_)
-    if (!used_.count(key)) throw InputError(path_ + ": key '" + key + "': unknown setting");
+  for (const auto& [key, n] : present_)
+    if (!used_.count(key)) throw InputError(path_ + ": unknown key '" + key + "'");
+}
+
+std::vector<std::string> ConfigReader::keys() const {
+  std::vector<std::string> out;
+  for (const auto& [key, n] : present_) out.push_back(key);
+  return out;
 }
 
 }  // namespace srslam

@@ -1,4 +1,4 @@
-// The catalogue of bad input (issue "Reliability", item 1), each case run through the srslam
+// The catalogue of bad input, each case run through the srslam
 // executable as a user would meet it: a non-zero exit, exactly one line on stderr naming the
 // file, line or key, and, once a run has started, OUT/summary.json saying "completed": false
 // with the files written before still readable. The parser-level cases that the module tests
@@ -407,9 +407,9 @@ TEST_F(BadInput, ObservationLinesWithNanUnknownFramesOrGarbage) {
 // A video run reads its config over the video defaults; an unknown key is refused there too
 // (test_cli: the same for an observation dataset; test_config: the parser).
 TEST_F(BadInput, ConfigWithUnknownKeyOnAVideoRun) {
-  const std::string cfg = write_text("bad.yaml", "%YAML:1.0\n---\nvideo_max_measured_featurez: 20\n");
+  const std::string cfg = write_text("bad.yaml", "%YAML:1.0\n---\nfrontend:\n  max_measured_featurez: 20\n");
   expect_one_line_error(run({"run", "--input", rendered(), "--config", cfg, "--out", path("out")}),
-                        {cfg, "video_max_measured_featurez"});
+                        {cfg, "unknown key 'frontend.max_measured_featurez'"});
   EXPECT_FALSE(fs::exists(path("out")));
 }
 
@@ -428,7 +428,7 @@ TEST_F(BadInput, OutputFolderThatCannotBeWritten) {
 // frames make several): with N = 4 the second submap's write fails.
 TEST_F(BadInput, WriteFailureInTheMiddleOfARun) {
   const std::string d = observation_dataset("d");
-  const std::string cfg = write_text("small_submaps.yaml", "%YAML:1.0\n---\nsubmap_max_features: 20\n");
+  const std::string cfg = write_text("small_submaps.yaml", "%YAML:1.0\n---\nsubmap:\n  max_features: 20\n");
   const std::string out = path("out");
   const Outcome r = run({"run", "--input", d, "--out", out, "--deterministic", "--config", cfg},
                         {{"SRSLAM_FAIL_WRITE_AFTER", "4"}});

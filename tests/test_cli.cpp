@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -163,18 +164,94 @@ TEST_F(Cli, RunMissingInput) {
   expect_failure_naming({"run", "--input", missing, "--out", path("out")}, {missing});
 }
 
-TEST_F(Cli, RunConfigWithUnknownKey) {
+// An unknown key, and a key of the flat files (named with the key that replaced it).
+TEST_F(Cli, RunConfigWithUnknownOrFlatKey) {
   const std::string d = simulate("d");
   const std::string cfg = path("bad.yaml");
-  std::ofstream(cfg) << "%YAML:1.0\n---\nsubmap_max_featurez: 40\n";
-  expect_failure_naming({"run", "--input", d, "--out", path("out"), "--config", cfg}, {cfg, "submap_max_featurez"});
+  for (const auto& [text, message] :
+       std::vector<std::pair<std::string, std::string>>{{"submap:\n  max_featurez: 40\n", "unknown key 'submap.max_featurez'"},
+                                                        {"submap_max_features: 40\n", "key 'submap_max_features' is now 'submap.max_features'"}}) {
+    std::ofstream(cfg) << "%YAML:1.0\n---\n" << text;
+    expect_failure_naming({"run", "--input", d, "--out", path("out"), "--config", cfg}, {cfg + ": " + message});
+  }
 }
 
 TEST_F(Cli, RunConfigWithBadValue) {
   const std::string d = simulate("d");
   const std::string cfg = path("bad.yaml");
-  std::ofstream(cfg) << "%YAML:1.0\n---\nfilter: kalman\n";
-  expect_failure_naming({"run", "--input", d, "--out", path("out"), "--config", cfg}, {cfg, "filter", "kalman"});
+  std::ofstream(cfg) << "%YAML:1.0\n---\nfilter:\n  name: kalman\n";
+  expect_failure_naming({"run", "--input", d, "--out", path("out"), "--config", cfg}, {cfg, "filter.name", "kalman"});
+}
+
+// The printed config works unchanged as a config: a run with it writes the same bytes as a run
+// without one, and printed again over it, it is the same file (the header's last line aside).
+TEST_F(Cli, PrintedConfigGivesTheSameRun) {
+  const std::string d = simulate("d");
+  const RunResult printed = run({"run", "--print-config", "--input", d});
+  ASSERT_EQ(printed.code, 0) << printed.err;
+  const std::string cfg = path("printed.yaml");
+  std::ofstream(cfg) << printed.out;
+  const RunResult again = run({"run", "--print-config", "--input", d, "--config", cfg});
+  ASSERT_EQ(again.code, 0) << again.err;
+  const auto without_about = [](const std::string& text) {
+    std::istringstream in(text);
+    std::string line, out;
+    while (std::getline(in, line))
+      if (line.rfind("# The defaults of", 0) != 0) out += line + "\n";
+    return out;
+  };
+  EXPECT_NE(again.out.find("with the settings of " + cfg), std::string::npos);
+  EXPECT_EQ(without_about(again.out), without_about(printed.out));
+
+  const RunResult plain = run({"run", "--input", d, "--out", path("plain"), "--deterministic"});
+  ASSERT_EQ(plain.code, 0) << plain.err;
+  const RunResult configured = run({"run", "--input", d, "--out", path("configured"), "--deterministic", "--config", cfg});
+  ASSERT_EQ(configured.code, 0) << configured.err;
+  int compared = 0;
+  for (const fs::directory_entry& e : fs::recursive_directory_iterator(path("plain"))) {
+    const std::string name = fs::relative(e.path(), path("plain")).string();
+    if (!e.is_regular_file() || name == "summary.json" || name == "run.json" || name.find(".png") != std::string::npos)
+      continue;  // timings, paths and plots of timings
+    EXPECT_EQ(slurp(e.path()), slurp(fs::path(path("configured")) / name)) << name;
+    ++compared;
+  }
+  EXPECT_GE(compared, 4);
+}
+
+// Without --input the synthetic defaults are printed, and the header says so; an image input's
+// differ where the table says (pixel noise here); a missing input is named.
+TEST_F(Cli, PrintConfigSaysWhichDefaults) {
+  const RunResult synthetic = run({"run", "--print-config"});
+  ASSERT_EQ(synthetic.code, 0) << synthetic.err;
+  EXPECT_EQ(synthetic.out.rfind("%YAML:1.0\n", 0), 0u);
+  EXPECT_NE(synthetic.out.find("The defaults of a synthetic observation dataset (no --input given"), std::string::npos);
+  EXPECT_NE(synthetic.out.find("\n  sigma_pixel_px: 0.5\n"), std::string::npos);
+  const std::string images = path("images");
+  fs::create_directories(images);
+  const RunResult video = run({"run", "--print-config", "--input", images});
+  ASSERT_EQ(video.code, 0) << video.err;
+  EXPECT_NE(video.out.find("The defaults of an image input (--input " + images + ")"), std::string::npos);
+  EXPECT_NE(video.out.find("\n  sigma_pixel_px: 1.0\n"), std::string::npos);
+  EXPECT_NE(video.out.find("\n  one_point_ransac: true\n"), std::string::npos);
+  const std::string missing = path("absent");
+  expect_failure_naming({"run", "--print-config", "--input", missing}, {missing});
+}
+
+// The fault hooks are options of `srslam run` that neither --help nor --print-config shows.
+TEST_F(Cli, FaultHooksAreHiddenOptions) {
+  const RunResult help = run({"run", "--help"});
+  EXPECT_EQ(help.code, 0);
+  EXPECT_NE(help.out.find("--inject-frame-fault"), std::string::npos);
+  EXPECT_EQ(help.out.find("--inject-update-failure-every"), std::string::npos);
+  EXPECT_EQ(help.out.find("--inject-nan-observations"), std::string::npos);
+  const std::string d = simulate("d");
+  const RunResult r = run({"run", "--input", d, "--out", path("out"), "--deterministic", "--inject-update-failure-every",
+                           "7", "--inject-nan-observations", "0.05"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json s = nlohmann::json::parse(slurp(path("out") + "/summary.json"));
+  EXPECT_EQ(s["faults_injected"]["update_failure_every"].get<long>(), 7);
+  EXPECT_GT(s["faults_injected"]["nan_observations"].get<long>(), 0);
+  EXPECT_GT(s["numerical_recoveries"].get<long>(), 0);
 }
 
 TEST_F(Cli, RunWritesEveryOutputAndACompleteSummary) {

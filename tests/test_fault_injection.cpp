@@ -1,5 +1,6 @@
-// Numerical faults injected on purpose (FilterOptions::inject_update_failure_every, the run
-// config's fault_* keys): each is recovered, counted, and leaves the estimate sane.
+// Numerical faults injected on purpose (FilterOptions::inject_update_failure_every, the test
+// hooks RunOptions::faults of `srslam run`): each is recovered, counted, and leaves the
+// estimate sane.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -55,19 +56,22 @@ TEST_F(RunFaults, RunWithInjectedFaultsCompletesAndCountsThem) {
   so.seed = 3;
   const std::string data = (dir_ / "data").string();
   write_dataset(data, simulate_scenario("loop", so));
-  const auto run = [&](const std::string& name, const std::string& config) {
+  const auto run = [&](const std::string& name, const RunFaultOptions& faults) {
     RunOptions r;
     r.input_dir = data;
     r.out_dir = (dir_ / name).string();
     r.deterministic = true;
     r.progress = false;
-    if (!config.empty()) r.config_path = write_text(name + ".yaml", "%YAML:1.0\n" + config);
+    r.faults = faults;
     EXPECT_EQ(run_slam(r), 0);
     std::ifstream in(r.out_dir + "/summary.json");
     return nlohmann::json::parse(in);
   };
-  const nlohmann::json clean = run("clean", "");
-  const nlohmann::json faulty = run("faulty", "fault_update_failure_every: 25\nfault_nan_observation_fraction: 0.02\n");
+  RunFaultOptions faults;
+  faults.update_failure_every = 25;
+  faults.nan_observation_fraction = 0.02;
+  const nlohmann::json clean = run("clean", RunFaultOptions{});
+  const nlohmann::json faulty = run("faulty", faults);
   EXPECT_TRUE(faulty["completed"].get<bool>());
   EXPECT_GT(faulty["faults_injected"]["nan_observations"].get<long>(), 1000);
   const long updates = faulty["frames_tracked"].get<long>();

@@ -42,7 +42,7 @@ TEST_F(Soak, HundredThousandFramesWithBoundedStateAndMemory) {
   const double observations_mb = static_cast<double>(std::filesystem::file_size(data + "/observations.txt")) / 1e6;
   // Without the joining problem: its cost grows with the whole map (README, "Submap joining"),
   // so it is measured on its own; the soak is about the local layer and the pose graph.
-  const std::string config = write_text("soak.yaml", "%YAML:1.0\njoining_max_iterations: 0\n");
+  const std::string config = write_text("soak.yaml", "%YAML:1.0\njoining:\n  max_iterations: 0\n");
   const double rss_mb = run_srslam({"run", "--input", data, "--out", out, "--deterministic", "--config", config}, "run");
   ASSERT_GT(rss_mb, 0);
   std::ifstream in(out + "/summary.json");

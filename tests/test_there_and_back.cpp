@@ -1,4 +1,4 @@
-// There and back (issue 6, item 8): a real sequence whose true path returns to its first pose,
+// There and back: a real sequence whose true path returns to its first pose,
 // built inside the test from lab_wall played forward and then backward (frames 0 … 719 … 0,
 // the turning frame once) as an image folder with the video's calibration, run through the
 // srslam executable as a user would. Without ground truth the check is the sequence's own
@@ -81,7 +81,7 @@ TEST_F(ThereAndBack, LabWallForwardThenBackwardClosesTheLoopAndReturnsToItsStart
   const fs::path config = dir_ / "there_and_back.yaml";
   {
     std::ofstream c(config);
-    c << "%YAML:1.0\n---\nsubmap_max_features: 30\n";
+    c << "%YAML:1.0\n---\nsubmap:\n  max_features: 30\n";
     ASSERT_TRUE(c.good()) << "cannot write " << config.string();
   }
   const fs::path out = dir_ / "out";

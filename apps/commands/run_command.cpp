@@ -23,22 +23,31 @@ void add_run_command(CLI::App& app) {
                 "Scale a calibration made for another image size (same aspect ratio) to the frames");
   sub->add_option("--inject-frame-fault", o->frame_faults,
                   "Test hook, video inputs: damage frames, KIND:FIRST:COUNT with KIND blank|drop|blur|occlude (repeatable)");
+  // Test hooks of the reliability tests, hidden from --help: faults injected on purpose.
+  sub->add_option("--inject-update-failure-every", o->faults.update_failure_every,
+                  "Every N-th filter update fails its downdate and recovers")
+      ->group("");
+  sub->add_option("--inject-nan-observations", o->faults.nan_observation_fraction,
+                  "Synthetic inputs: this fraction of the observations becomes NaN")
+      ->group("");
   sub->add_option("--viz", o->viz_path,
                   "Video inputs: write the frames annotated with search ellipses, matches and the submap id to FILE.mp4");
   sub->add_flag("--live", o->live, "Video inputs: show the annotated frames in a window (needs a display)");
   sub->add_option("--out", o->out_dir, "Output folder");
   sub->add_option("--gt", o->gt_path, "Ground truth (TUM) to evaluate against; default: the dataset's own");
-  sub->add_option("--config", o->config_path, "YAML file of tunables (see --print-config)");
+  sub->add_option("--config", o->config_path, "YAML file of settings (see --print-config)");
   sub->add_flag("--deterministic", o->deterministic, "Global layer inline at each submap close, fixed thread counts");
   sub->add_flag("--no-loop-closure", o->no_loop_closure, "Odometry edges only");
   sub->add_flag("--single-map", o->single_map, "One SRUKF map without the submap bound (for comparison)");
   sub->add_option("--max-frames", o->max_frames, "Stop after this many frames (0: all)");
-  sub->add_flag("--print-config", *print_config, "Print every tunable with its default and exit");
+  sub->add_flag("--print-config", *print_config,
+                "Print every setting, commented, as a --config file and exit: the defaults for --input (without "
+                "it, a synthetic dataset's), under --config if given");
   sub->add_option("--resume", *resume_dir,
                   "Finish the interrupted run in this output folder, with its own options (OUT/run.json)");
   sub->callback([o, print_config, resume_dir]() {
     if (*print_config) {
-      std::fputs(default_pipeline_config_yaml().c_str(), stdout);
+      std::fputs(run_pipeline_config_yaml(*o).c_str(), stdout);
       return;
     }
     if (!resume_dir->empty()) {

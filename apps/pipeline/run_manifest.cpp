@@ -47,6 +47,8 @@ void write_run_manifest(const RunOptions& o) {
   j["fps"] = o.fps;
   j["rescale_calib"] = o.rescale_calib;
   j["frame_faults"] = o.frame_faults;
+  j["faults"] = {{"update_failure_every", o.faults.update_failure_every},
+                 {"nan_observation_fraction", o.faults.nan_observation_fraction}};
   j["gt"] = absolute(o.gt_path);
   j["has_config"] = !o.config_path.empty();
   j["deterministic"] = o.deterministic;
@@ -77,6 +79,11 @@ RunOptions read_run_manifest(const std::string& out) {
   // Written since the frame-fault hook; absent in the manifests of older runs.
   if (j.contains("rescale_calib")) o.rescale_calib = required<bool>(j, path, "rescale_calib");
   if (j.contains("frame_faults")) o.frame_faults = required<std::vector<std::string>>(j, path, "frame_faults");
+  if (j.contains("faults")) {
+    const nlohmann::json f = required<nlohmann::json>(j, path, "faults");
+    o.faults.update_failure_every = required<long>(f, path, "update_failure_every");
+    o.faults.nan_observation_fraction = required<double>(f, path, "nan_observation_fraction");
+  }
   o.gt_path = required<std::string>(j, path, "gt");
   if (required<bool>(j, path, "has_config")) o.config_path = config_copy_path(out);
   o.deterministic = required<bool>(j, path, "deterministic");

@@ -1,8 +1,10 @@
 #pragma once
 // `srslam run`: Source → Tracker (SubmapBuilder) → SubmapStore (OUT/submaps) → GlobalMapper →
-// outputs (ARCHITECTURE.md, "One frame, one submap, one loop").
+// outputs (docs/architecture.md).
 #include <string>
 #include <vector>
+
+#include "apps/pipeline/run_fault_options.hpp"
 
 namespace srslam {
 
@@ -23,6 +25,7 @@ struct RunOptions {
   bool resume = false;            // continue the interrupted run in out_dir (run_command reads its run.json)
   std::string viz_path;           // video inputs: the annotated video (.mp4); not part of a resume
   bool live = false;              // video inputs: a live window when a display exists
+  RunFaultOptions faults;         // test hooks: faults injected on purpose (none by default)
 };
 
 // Writes every output (README, "Outputs of srslam run"); returns 0. Throws InputError for bad

@@ -33,8 +33,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   } catch (const InputError&) {
     return 0;
   }
-  // The reader accepted the file, so OpenCV parses it: list its keys the same way the reader does,
-  // plus one that is absent.
+  // The reader accepted the file, so OpenCV parses it: list its top-level keys, one that is
+  // absent, and the reader's own (the keys of sections, dotted).
   std::vector<std::string> keys{"absent.key"};
   {
     cv::FileStorage fs;
@@ -43,6 +43,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (root.isMap())
       for (const std::string& key : root.keys()) keys.push_back(key);
   }
+  for (const std::string& key : reader->keys()) keys.push_back(key);  // sections' keys, dotted
   refused_or_done([&] { reader->finish(); });
   for (const std::string& key : keys) {
     refused_or_done([&] { reader->get_double(key, 0.5); });
