@@ -42,7 +42,7 @@ class GlobalWorker {
 
   GlobalMapper mapper_;
   SubmapJoiner joiner_;
-  bool joining_enabled_;  // joining_max_iterations 0 turns the joining off
+  bool joining_enabled_;  // joining.max_iterations 0 turns the joining off
   bool inline_;
   bool join_due_ = false;
   bool finished_ = false;

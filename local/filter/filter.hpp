@@ -24,7 +24,7 @@ struct FilterOptions {
   bool blocked_update = true;           // srukf: level-3 downdate (false: M sequential rank-1)
   double initial_inverse_depth_per_m = 1.0;  // ρ0 of a new feature (Civera et al.)
   double sigma_inverse_depth_per_m = 1.0;    // σ_ρ of a new feature
-  // Fault injection (reliability tests, `faults.*` in the run config, `srslam nees --inject-*`):
+  // Fault injection (reliability tests, `srslam run` and `srslam nees --inject-update-failure-every`):
   // every n-th update of an unscented filter reports a failed downdate in its configured form,
   // so the central-form recovery runs and is counted exactly as a real failure's. 0: never.
   long inject_update_failure_every = 0;
