@@ -100,7 +100,11 @@ void load_column(const Eigen::MatrixXd& S, Eigen::Index col, Eigen::Index i0, do
   }
 }
 
-void sigma_poses(const FilterState& st, const Eigen::MatrixXd& S, const SigmaSet& set, PoseRows* poses) {
+// Out of line, as is target_lanes: the compiler fuses a multiply and an add where its vectoriser
+// finds the pair, so inlined code would round as the caller's shape decides, and an edit of the
+// caller could change a bit of the results.
+__attribute__((noinline)) void sigma_poses(const FilterState& st, const Eigen::MatrixXd& S, const SigmaSet& set,
+                                           PoseRows* poses) {
   const Eigen::Index c = st.layout.camera_offset();
   const Eigen::Index batches = (set.rows + kLanes - 1) / kLanes;
   poses->resize(batches * kLanes, 12);
@@ -171,29 +175,20 @@ void project_lanes(const PinholeRadTanCamera& camera, const PoseRows& poses, Eig
   }
 }
 
-}  // namespace
+// What every sigma point shares: a target's mean entry and, for inverse depth, its ray.
+// A row perturbs an entry only where the (upper) factor row reaches into it.
+struct TargetAtMean {
+  MapEntryKind kind = MapEntryKind::xyz;
+  Eigen::Index offset = -1, dim = 0;  // offset −1: a known point
+  double entry[6] = {0, 0, 0, 0, 0, 0};
+  Eigen::Vector3d ray = Eigen::Vector3d::Zero();
+};
 
-SigmaProjections project_sigma_points(const PinholeRadTanCamera& camera, const FilterState& st,
-                                      const Eigen::MatrixXd& S, double gamma,
-                                      const std::vector<MeasurementTarget>& targets) {
-  const Eigen::Index N = S.rows(), T = static_cast<Eigen::Index>(targets.size());
-  SigmaProjections p;
-  p.center.resize(2 * T);
-  p.plus.resize(N, 2 * T);
-  p.minus.resize(N, 2 * T);
-
-  // What every sigma point shares: each target's mean entry and, for inverse depth, its ray.
-  // A row perturbs an entry only where the (upper) factor row reaches into it.
-  struct TargetAtMean {
-    MapEntryKind kind = MapEntryKind::xyz;
-    Eigen::Index offset = -1, dim = 0;  // offset −1: a known point
-    double entry[6] = {0, 0, 0, 0, 0, 0};
-    Eigen::Vector3d ray = Eigen::Vector3d::Zero();
-  };
-  std::vector<TargetAtMean> at_mean(static_cast<size_t>(T));
-  for (Eigen::Index t = 0; t < T; ++t) {
-    const MeasurementTarget& tg = targets[static_cast<size_t>(t)];
-    TargetAtMean& a = at_mean[static_cast<size_t>(t)];
+std::vector<TargetAtMean> targets_at_mean(const FilterState& st, const std::vector<MeasurementTarget>& targets) {
+  std::vector<TargetAtMean> at_mean(targets.size());
+  for (size_t t = 0; t < targets.size(); ++t) {
+    const MeasurementTarget& tg = targets[t];
+    TargetAtMean& a = at_mean[t];
     if (tg.kind == MeasurementTarget::Kind::known_point) {
       for (int k = 0; k < 3; ++k) a.entry[k] = tg.known_point(k);
     } else {
@@ -205,6 +200,65 @@ SigmaProjections project_sigma_points(const PinholeRadTanCamera& camera, const F
       if (a.kind == MapEntryKind::inverse_depth) a.ray = inverse_depth_ray(a.entry[0], a.entry[1]);
     }
   }
+  return at_mean;
+}
+
+// The target's entry at each sigma point of the batch from row i0: the mean plus ±γ times the
+// rows' entries in its columns (zero past the entry's last row, S being upper). Out of line for
+// the reason sigma_poses is.
+__attribute__((noinline)) void target_lanes(const TargetAtMean& a, const Eigen::MatrixXd& S, const SigmaSet& set,
+                                            Eigen::Index i0, TargetLanes* tl) {
+  const bool moves = a.offset >= 0 && set.gamma != 0.0;
+  const auto entry_lanes = [&](Eigen::Index k, double out[kLanes]) {
+    if (!moves) {
+      for (int l = 0; l < kLanes; ++l) out[l] = a.entry[k];
+      return;
+    }
+    double s_col[kLanes];
+    load_column(S, a.offset + k, i0, s_col);
+    for (int l = 0; l < kLanes; ++l) out[l] = a.entry[k] + set.gamma * s_col[l];
+  };
+  if (a.kind == MapEntryKind::xyz) {  // also a known point
+    for (int k = 0; k < 3; ++k) {
+      entry_lanes(k, tl->P[k]);
+      for (int l = 0; l < kLanes; ++l) tl->ray[k][l] = 0.0;
+    }
+    for (int l = 0; l < kLanes; ++l) tl->scale[l] = 1.0;
+  } else {
+    double azimuth[kLanes], elevation[kLanes];
+    entry_lanes(0, azimuth);
+    entry_lanes(1, elevation);
+    entry_lanes(2, tl->scale);
+    for (int k = 0; k < 3; ++k) entry_lanes(3 + k, tl->P[k]);
+    // Only rows that reach into θ, φ (i ≤ offset + 1) move the ray off the mean's.
+    const bool ray_moves = moves && i0 <= a.offset + 1;
+    for (int l = 0; l < kLanes; ++l) {
+      const Eigen::Vector3d m = ray_moves ? inverse_depth_ray(azimuth[l], elevation[l]) : a.ray;
+      for (int k = 0; k < 3; ++k) tl->ray[k][l] = m(k);
+    }
+  }
+}
+
+// A target is predictable when no batch of any of its sigma points failed to project.
+std::vector<bool> predictable_targets(const std::vector<char>& bad, Eigen::Index T, Eigen::Index per_target) {
+  std::vector<bool> predictable(static_cast<size_t>(T), true);
+  for (Eigen::Index t = 0; t < T; ++t)
+    for (Eigen::Index b = 0; b < per_target; ++b)
+      if (bad[static_cast<size_t>(t * per_target + b)]) predictable[static_cast<size_t>(t)] = false;
+  return predictable;
+}
+
+}  // namespace
+
+SigmaProjections project_sigma_points(const PinholeRadTanCamera& camera, const FilterState& st,
+                                      const Eigen::MatrixXd& S, double gamma,
+                                      const std::vector<MeasurementTarget>& targets) {
+  const Eigen::Index N = S.rows(), T = static_cast<Eigen::Index>(targets.size());
+  SigmaProjections p;
+  p.center.resize(2 * T);
+  p.plus.resize(N, 2 * T);
+  p.minus.resize(N, 2 * T);
+  const std::vector<TargetAtMean> at_mean = targets_at_mean(st, targets);
 
   // The rotation of a sigma point is shared by all targets: one exponential per sigma point,
   // then one batch of pixels per (target, set, batch of rows).
@@ -222,42 +276,9 @@ SigmaProjections project_sigma_points(const PinholeRadTanCamera& camera, const F
     int s = 0;
     while (b >= batches[s]) b -= batches[s++];
     const SigmaSet& set = sets[s];
-    const TargetAtMean& a = at_mean[static_cast<size_t>(t)];
     const Eigen::Index i0 = b * kLanes;
-    const bool centre = set.gamma == 0.0;
-
-    // The target's entry at each sigma point of the batch: the mean plus ±γ times the rows'
-    // entries in its columns (zero past the entry's last row, S being upper).
-    const bool moves = a.offset >= 0 && !centre;
-    const auto entry_lanes = [&](Eigen::Index k, double out[kLanes]) {
-      if (!moves) {
-        for (int l = 0; l < kLanes; ++l) out[l] = a.entry[k];
-        return;
-      }
-      double s_col[kLanes];
-      load_column(S, a.offset + k, i0, s_col);
-      for (int l = 0; l < kLanes; ++l) out[l] = a.entry[k] + set.gamma * s_col[l];
-    };
     TargetLanes tl;
-    if (a.kind == MapEntryKind::xyz) {  // also a known point
-      for (int k = 0; k < 3; ++k) {
-        entry_lanes(k, tl.P[k]);
-        for (int l = 0; l < kLanes; ++l) tl.ray[k][l] = 0.0;
-      }
-      for (int l = 0; l < kLanes; ++l) tl.scale[l] = 1.0;
-    } else {
-      double azimuth[kLanes], elevation[kLanes];
-      entry_lanes(0, azimuth);
-      entry_lanes(1, elevation);
-      entry_lanes(2, tl.scale);
-      for (int k = 0; k < 3; ++k) entry_lanes(3 + k, tl.P[k]);
-      // Only rows that reach into θ, φ (i ≤ offset + 1) move the ray off the mean's.
-      const bool ray_moves = moves && i0 <= a.offset + 1;
-      for (int l = 0; l < kLanes; ++l) {
-        const Eigen::Vector3d m = ray_moves ? inverse_depth_ray(azimuth[l], elevation[l]) : a.ray;
-        for (int k = 0; k < 3; ++k) tl.ray[k][l] = m(k);
-      }
-    }
+    target_lanes(at_mean[static_cast<size_t>(t)], S, set, i0, &tl);
     double u[kLanes], v[kLanes], valid[kLanes];
     project_lanes(camera, poses[s], i0, tl, u, v, valid);
 
@@ -270,10 +291,7 @@ SigmaProjections project_sigma_points(const PinholeRadTanCamera& camera, const F
       if (valid[l] == 0.0) bad[static_cast<size_t>(job)] = 1;
     }
   }
-  p.predictable.assign(static_cast<size_t>(T), true);
-  for (Eigen::Index t = 0; t < T; ++t)
-    for (Eigen::Index b = 0; b < per_target; ++b)
-      if (bad[static_cast<size_t>(t * per_target + b)]) p.predictable[static_cast<size_t>(t)] = false;
+  p.predictable = predictable_targets(bad, T, per_target);
   return p;
 }
 
