@@ -84,81 +84,103 @@ std::vector<std::string> split_comma_list(const std::string& s) {
   return out;
 }
 
-int run_bench(const BenchCommandOptions& o) {
-  if (o.sizes.empty()) throw InputError("--sizes: give at least one state size");
-  if (o.observed < 1) throw InputError("--observed: must be at least 1");
-  if (o.frames < 3) throw InputError("--frames: must be at least 3");
-  std::vector<std::string> filters = split_comma_list(o.filters);
+namespace {
+
+// The filters to time, each checked by making it once; the structured SRUKF first, as the
+// reference of the lockstep: it takes every decision.
+std::vector<std::string> bench_filters(const std::string& list) {
+  std::vector<std::string> filters = split_comma_list(list);
   for (const std::string& f : filters) make_filter(f, PinholeRadTanCamera(synthetic_camera(false)), {});
-  // The structured SRUKF is the reference of the lockstep: it takes every decision.
   filters.erase(std::remove(filters.begin(), filters.end(), "srukf"), filters.end());
   filters.insert(filters.begin(), "srukf");
+  return filters;
+}
 
-  nlohmann::json out;
-  std::vector<long> sizes;
-  std::map<std::string, std::map<std::string, std::vector<double>>> fig;
-  double max_mean = 0, max_cov = 0;
-  for (long requested : o.sizes) {
-    if (requested < 15) throw InputError("--sizes: each state size must be at least 15 (12 camera + one point)");
-    const long k = std::max(1L, std::lround((requested - 12) / 3.0));
-    const long N = 12 + 3 * k;
-    sizes.push_back(N);
-    const Dataset data = make_bench_dataset(k, o.frames, o.observed, o.seed);
-    const PinholeRadTanCamera camera(data.calibration);
-    XyzMapOptions mo;
-    mo.feature_count = static_cast<size_t>(k);
-    mo.seed = o.seed;
-    const ExperimentStart start = build_xyz_start(data, mo);
-    FilterOptions fo;
-    fo.sigma_pixel_px = 0.5;
-    fo.sigma_scheme = parse_sigma_scheme(o.sigma_scheme);
-    fo.blocked_update = !o.sequential_update;
-    std::vector<std::unique_ptr<Filter>> owned;
-    std::vector<Filter*> ptrs;
-    for (const std::string& f : filters) {
-      owned.push_back(make_filter(f, camera, fo));
-      owned.back()->initialise(start.state, start.covariance);
-      ptrs.push_back(owned.back().get());
-    }
-    LockstepRunner runner(ptrs);
-    std::vector<std::vector<StepTimes>> times(filters.size());
-    const Filter* ukf = nullptr;
-    for (size_t f = 0; f < filters.size(); ++f)
-      if (filters[f] == "ukf") ukf = ptrs[f];
-    for (long frame = 1; frame < o.frames; ++frame) {
-      const double dt = data.groundtruth[frame].timestamp_s - data.groundtruth[frame - 1].timestamp_s;
-      const LockstepStep s =
-          runner.step(dt, frame_measurements(data, frame, start.state.layout, static_cast<size_t>(o.observed)));
-      for (size_t f = 0; f < filters.size(); ++f) {
-        if (!s.predict[f].ok || (!s.update.empty() && !s.update[f].ok))
-          throw InputError("bench: filter " + filters[f] + " failed at N = " + std::to_string(N) + ", frame " +
-                           std::to_string(frame));
-        if (frame > 1) times[f].push_back(s.times[f]);  // the first frame warms caches and allocators
-      }
-      if (ukf) {
-        max_mean = std::max(max_mean, relative_mean_difference(*ptrs[0], *ukf));
-        max_cov = std::max(max_cov, relative_covariance_difference(*ptrs[0], *ukf));
-      }
-    }
-    for (size_t f = 0; f < filters.size(); ++f) {
-      std::vector<double> p, in, up, tot;
-      for (const StepTimes& t : times[f]) {
-        p.push_back(t.predict_ms);
-        in.push_back(t.innovation_ms);
-        up.push_back(t.update_ms);
-        tot.push_back(t.predict_ms + t.innovation_ms + t.update_ms);
-      }
-      auto& row = fig[filters[f]];
-      row["predict_ms"].push_back(median(p));
-      row["innovation_ms"].push_back(median(in));
-      row["update_ms"].push_back(median(up));
-      row["total_ms"].push_back(median(tot));
-      row["gflops"].push_back(nominal_flops(filters[f], N, 2.0 * o.observed) / (median(tot) * 1e-3) / 1e9);
-    }
-    std::printf("bench: N = %ld done\n", N);
-    std::fflush(stdout);
+// What the run measured, per filter and state size: the medians of predict_ms, innovation_ms,
+// update_ms and total_ms over the frames, and the total's GFLOP/s.
+struct BenchFigures {
+  std::vector<long> sizes;  // the state dimensions N = 12 + 3k, in the order run
+  std::map<std::string, std::map<std::string, std::vector<double>>> per_filter;
+  double max_mean = 0, max_cov = 0;  // the largest relative differences, srukf against ukf
+};
+
+// Every frame but the first of one state size (k features), the filters in lockstep from one
+// start; also widens the SRUKF–UKF differences in `figures`.
+std::vector<std::vector<StepTimes>> time_lockstep(const BenchCommandOptions& o, const std::vector<std::string>& filters,
+                                                  long k, long N, BenchFigures* figures) {
+  const Dataset data = make_bench_dataset(k, o.frames, o.observed, o.seed);
+  const PinholeRadTanCamera camera(data.calibration);
+  XyzMapOptions mo;
+  mo.feature_count = static_cast<size_t>(k);
+  mo.seed = o.seed;
+  const ExperimentStart start = build_xyz_start(data, mo);
+  FilterOptions fo;
+  fo.sigma_pixel_px = 0.5;
+  fo.sigma_scheme = parse_sigma_scheme(o.sigma_scheme);
+  fo.blocked_update = !o.sequential_update;
+  std::vector<std::unique_ptr<Filter>> owned;
+  std::vector<Filter*> ptrs;
+  for (const std::string& f : filters) {
+    owned.push_back(make_filter(f, camera, fo));
+    owned.back()->initialise(start.state, start.covariance);
+    ptrs.push_back(owned.back().get());
   }
+  LockstepRunner runner(ptrs);
+  std::vector<std::vector<StepTimes>> times(filters.size());
+  const Filter* ukf = nullptr;
+  for (size_t f = 0; f < filters.size(); ++f)
+    if (filters[f] == "ukf") ukf = ptrs[f];
+  for (long frame = 1; frame < o.frames; ++frame) {
+    const double dt = data.groundtruth[frame].timestamp_s - data.groundtruth[frame - 1].timestamp_s;
+    const LockstepStep s =
+        step_frame(runner, dt, frame_measurements(data, frame, start.state.layout, static_cast<size_t>(o.observed)));
+    for (size_t f = 0; f < filters.size(); ++f) {
+      if (!s.predict[f].ok || (!s.update.empty() && !s.update[f].ok))
+        throw InputError("bench: filter " + filters[f] + " failed at N = " + std::to_string(N) + ", frame " +
+                         std::to_string(frame));
+      if (frame > 1) times[f].push_back(s.times[f]);  // the first frame warms caches and allocators
+    }
+    if (ukf) {
+      figures->max_mean = std::max(figures->max_mean, relative_mean_difference(*ptrs[0], *ukf));
+      figures->max_cov = std::max(figures->max_cov, relative_covariance_difference(*ptrs[0], *ukf));
+    }
+  }
+  return times;
+}
 
+// One requested state size, rounded to 12 + 3k, timed and added to `figures`.
+void measure_size(const BenchCommandOptions& o, const std::vector<std::string>& filters, long requested,
+                  BenchFigures* figures) {
+  if (requested < 15) throw InputError("--sizes: each state size must be at least 15 (12 camera + one point)");
+  const long k = std::max(1L, std::lround((requested - 12) / 3.0));
+  const long N = 12 + 3 * k;
+  figures->sizes.push_back(N);
+  const std::vector<std::vector<StepTimes>> times = time_lockstep(o, filters, k, N, figures);
+  for (size_t f = 0; f < filters.size(); ++f) {
+    std::vector<double> p, in, up, tot;
+    for (const StepTimes& t : times[f]) {
+      p.push_back(t.predict_ms);
+      in.push_back(t.innovation_ms);
+      up.push_back(t.update_ms);
+      tot.push_back(t.predict_ms + t.innovation_ms + t.update_ms);
+    }
+    auto& row = figures->per_filter[filters[f]];
+    row["predict_ms"].push_back(median(p));
+    row["innovation_ms"].push_back(median(in));
+    row["update_ms"].push_back(median(up));
+    row["total_ms"].push_back(median(tot));
+    row["gflops"].push_back(nominal_flops(filters[f], N, 2.0 * o.observed) / (median(tot) * 1e-3) / 1e9);
+  }
+  std::printf("bench: N = %ld done\n", N);
+  std::fflush(stdout);
+}
+
+// The figures as JSON, with each filter's log-log slope over N >= 200, the SRUKF/EKF ratio
+// and the SRUKF–UKF identity; the same printed as a table.
+nlohmann::json bench_report(const BenchCommandOptions& o, const std::vector<std::string>& filters,
+                            const BenchFigures& figures) {
+  const std::vector<long>& sizes = figures.sizes;
+  nlohmann::json out;
   out["sizes"] = sizes;
   out["observed"] = o.observed;
   out["frames"] = o.frames;
@@ -167,48 +189,70 @@ int run_bench(const BenchCommandOptions& o) {
   out["gemm_gflops"] = measure_gemm_gflops();
   std::printf("%-12s %6s %10s %10s %10s %10s %8s\n", "filter", "N", "predict", "innov", "update", "total", "GFLOP/s");
   for (const std::string& f : filters) {
+    const auto& row = figures.per_filter.at(f);
     std::vector<double> xs, ys;
     for (size_t i = 0; i < sizes.size(); ++i) {
-      std::printf("%-12s %6ld %10.4f %10.4f %10.4f %10.4f %8.2f\n", f.c_str(), sizes[i], fig[f]["predict_ms"][i],
-                  fig[f]["innovation_ms"][i], fig[f]["update_ms"][i], fig[f]["total_ms"][i], fig[f]["gflops"][i]);
+      std::printf("%-12s %6ld %10.4f %10.4f %10.4f %10.4f %8.2f\n", f.c_str(), sizes[i], row.at("predict_ms")[i],
+                  row.at("innovation_ms")[i], row.at("update_ms")[i], row.at("total_ms")[i], row.at("gflops")[i]);
       if (sizes[i] >= 200) {
         xs.push_back(static_cast<double>(sizes[i]));
-        ys.push_back(fig[f]["total_ms"][i]);
+        ys.push_back(row.at("total_ms")[i]);
       }
     }
-    for (const auto& [key, values] : fig[f]) out["filters"][f][key] = values;
+    for (const auto& [key, values] : row) out["filters"][f][key] = values;
     out["slope"][f] = log_log_slope(xs, ys);
     std::printf("%-12s slope (N >= 200) %.3f\n", f.c_str(), out["slope"][f].get<double>());
   }
-  if (fig.count("ekf")) {
+  if (figures.per_filter.count("ekf")) {
+    const std::vector<double>& srukf = figures.per_filter.at("srukf").at("total_ms");
+    const std::vector<double>& ekf = figures.per_filter.at("ekf").at("total_ms");
     std::vector<double> ratio;
-    for (size_t i = 0; i < sizes.size(); ++i) ratio.push_back(fig["srukf"]["total_ms"][i] / fig["ekf"]["total_ms"][i]);
+    for (size_t i = 0; i < sizes.size(); ++i) ratio.push_back(srukf[i] / ekf[i]);
     out["ratio_srukf_ekf"] = ratio;
     for (size_t i = 0; i < sizes.size(); ++i) std::printf("srukf/ekf at N = %ld: %.2f\n", sizes[i], ratio[i]);
   }
   const bool with_ukf = std::find(filters.begin(), filters.end(), "ukf") != filters.end();
   // Without the UKF there is nothing to compare against: null, not a reassuring zero.
-  out["identity"]["max_rel_diff_mean"] = with_ukf ? nlohmann::json(max_mean) : nlohmann::json();
-  out["identity"]["max_rel_diff_cov"] = with_ukf ? nlohmann::json(max_cov) : nlohmann::json();
+  out["identity"]["max_rel_diff_mean"] = with_ukf ? nlohmann::json(figures.max_mean) : nlohmann::json();
+  out["identity"]["max_rel_diff_cov"] = with_ukf ? nlohmann::json(figures.max_cov) : nlohmann::json();
   std::printf("gemm %.1f GFLOP/s", out["gemm_gflops"].get<double>());
-  if (with_ukf) std::printf("; srukf vs ukf: mean %.3g, covariance %.3g", max_mean, max_cov);
+  if (with_ukf) std::printf("; srukf vs ukf: mean %.3g, covariance %.3g", figures.max_mean, figures.max_cov);
   std::printf("\n");
-  if (!o.json_path.empty()) write_file_atomically(o.json_path, out.dump(2) + "\n");
-  if (!o.plot_path.empty()) {
-    std::vector<PlotSeries> series;
-    for (const std::string& f : filters) {
-      PlotSeries s;
-      s.title = f;
-      for (size_t i = 0; i < sizes.size(); ++i) s.points.push_back({static_cast<double>(sizes[i]), fig[f]["total_ms"][i]});
-      series.push_back(s);
-    }
-    PlotOptions po;
-    po.title = "Time per frame against state size (" + std::to_string(o.observed) + " features measured)";
-    po.x_label = "state size N";
-    po.y_label = "median time per frame [ms]";
-    po.log_x = po.log_y = true;
-    write_plot_png(o.plot_path, series, po);
+  return out;
+}
+
+// Median time per frame against N, log-log, one line per filter.
+void write_bench_plot(const std::string& path, const std::vector<std::string>& filters, const BenchFigures& figures,
+                      long observed) {
+  std::vector<PlotSeries> series;
+  for (const std::string& f : filters) {
+    PlotSeries s;
+    s.title = f;
+    const std::vector<double>& total = figures.per_filter.at(f).at("total_ms");
+    for (size_t i = 0; i < figures.sizes.size(); ++i)
+      s.points.push_back({static_cast<double>(figures.sizes[i]), total[i]});
+    series.push_back(s);
   }
+  PlotOptions po;
+  po.title = "Time per frame against state size (" + std::to_string(observed) + " features measured)";
+  po.x_label = "state size N";
+  po.y_label = "median time per frame [ms]";
+  po.log_x = po.log_y = true;
+  write_plot_png(path, series, po);
+}
+
+}  // namespace
+
+int run_bench(const BenchCommandOptions& o) {
+  if (o.sizes.empty()) throw InputError("--sizes: give at least one state size");
+  if (o.observed < 1) throw InputError("--observed: must be at least 1");
+  if (o.frames < 3) throw InputError("--frames: must be at least 3");
+  const std::vector<std::string> filters = bench_filters(o.filters);
+  BenchFigures figures;
+  for (long requested : o.sizes) measure_size(o, filters, requested, &figures);
+  const nlohmann::json out = bench_report(o, filters, figures);
+  if (!o.json_path.empty()) write_file_atomically(o.json_path, out.dump(2) + "\n");
+  if (!o.plot_path.empty()) write_bench_plot(o.plot_path, filters, figures, o.observed);
   return 0;
 }
 
