@@ -7,7 +7,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <map>
 #include <nlohmann/json.hpp>
 #include <set>
 
@@ -15,14 +14,12 @@
 #include "apps/pipeline/pipeline_config.hpp"
 #include "apps/pipeline/progress_bar.hpp"
 #include "apps/pipeline/run_manifest.hpp"
+#include "apps/pipeline/run_outputs.hpp"
 #include "apps/pipeline/video_run_loop.hpp"
-#include "apps/plots/gnuplot.hpp"
-#include "common/alignment.hpp"
 #include "common/atomic_file.hpp"
 #include "common/error.hpp"
-#include "common/map_ply.hpp"
+#include "common/splitmix64.hpp"
 #include "common/submap_io.hpp"
-#include "common/trajectory_metrics.hpp"
 #include "datasets/dataset.hpp"
 #include "datasets/frame_faults.hpp"
 #include "global/graph/trajectory_assembly.hpp"
@@ -32,18 +29,6 @@ namespace srslam {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const size_t k = std::min(v.size() - 1, static_cast<size_t>(std::floor(q * static_cast<double>(v.size() - 1) + 0.5)));
-  return v[k];
-}
-
-std::vector<double> slice(const std::vector<double>& v, size_t begin, size_t end) {
-  return std::vector<double>(v.begin() + static_cast<long>(std::min(begin, v.size())),
-                             v.begin() + static_cast<long>(std::min(end, v.size())));
-}
 
 // The world frame of the outputs: the first camera's, or the ground truth's when the dataset
 // has known reference points (they are given in it, like MonoSLAM's target, and fix gauge and
@@ -57,10 +42,8 @@ struct WorldStart {
 // repeated run injects the same faults.
 bool injected_fault(long frame, long id, double fraction) {
   if (!(fraction > 0)) return false;
-  uint64_t z = static_cast<uint64_t>(frame) * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(id);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  z ^= z >> 31;
+  const uint64_t z =
+      splitmix64_finalise(static_cast<uint64_t>(frame) * kSplitMix64Gamma + static_cast<uint64_t>(id));
   return static_cast<double>(z >> 11) * 0x1.0p-53 < fraction;
 }
 
@@ -74,207 +57,175 @@ WorldStart world_start(const Dataset& data) {
   return w;
 }
 
-Trajectory trajectory_from_bases(const std::vector<SubmapFrames>& frames, const std::map<long, Sim3>& bases_in_b0,
-                                 const SE3& T_W_B0) {
-  std::map<long, Sim3> bases;
-  for (const auto& [id, T] : bases_in_b0) bases[id] = Sim3::from_se3(T_W_B0) * T;
-  return to_trajectory(assemble_trajectory(frames, bases));
-}
+// A run's inputs, opened and checked before anything is written.
+struct RunInputs {
+  bool video = false;  // a video or an image sequence: the video front end (apps/pipeline/video_run_loop.hpp)
+  std::vector<FrameFault> frame_faults;
+  VideoInput vin;      // video only
+  PipelineConfig cfg;
+  Dataset data;        // a video's holds its calibration only
+  Trajectory gt;       // --gt, else the input's own; may be empty
+};
 
-// The similarity that puts `est` on `gt` (identity without ground truth): monocular
-// trajectories are up to scale, so a top view compares shapes only after it.
-SimilarityTransform alignment_to(const Trajectory& gt, const Trajectory& est) {
-  SimilarityTransform S;
-  if (gt.empty()) return S;
-  std::vector<StampedPose> a, b;
-  for (const PosePair& p : associate_by_timestamp(gt, est, 0.01)) {
-    a.push_back(est[p.est_index]);
-    b.push_back(gt[p.gt_index]);
-  }
-  align_poses(a, b, AlignmentKind::sim3, &S);
-  return S;
-}
-
-void write_plots(const std::string& out, const Trajectory& gt, const Trajectory& est, const Trajectory& open_loop,
-                 const std::vector<Eigen::Vector3d>& bases, const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& loops,
-                 const std::vector<double>& frame_ms) {
-  const SimilarityTransform S = alignment_to(gt, est), S_open = alignment_to(gt, open_loop);
-  const auto xy = [](const Trajectory& t, const SimilarityTransform& A, const std::string& title,
-                     const std::string& style) {
-    PlotSeries s;
-    s.title = title;
-    s.style = style;
-    for (const StampedPose& p : t) {
-      const Eigen::Vector3d q = A.apply(p.position);
-      s.points.push_back({q.x(), q.y()});
-    }
-    return s;
-  };
-  std::vector<PlotSeries> top;
-  if (!gt.empty()) top.push_back(xy(gt, SimilarityTransform(), "ground truth", "lines lc rgb 'gray50'"));
-  top.push_back(xy(open_loop, S_open, "open loop", "lines lc rgb 'orange'"));
-  top.push_back(xy(est, S, "estimate", "lines lc rgb 'blue'"));
-  PlotSeries b;
-  b.title = "submap bases";
-  b.style = "points pt 7 ps 0.6 lc rgb 'red'";
-  for (const Eigen::Vector3d& p : bases) {
-    const Eigen::Vector3d q = S.apply(p);
-    b.points.push_back({q.x(), q.y()});
-  }
-  top.push_back(b);
-  PlotSeries l;
-  l.title = "loop edges";
-  l.style = "lines lw 2 lc rgb 'dark-green'";
-  for (const auto& [a0, c0] : loops) {
-    const Eigen::Vector3d a = S.apply(a0), c = S.apply(c0);
-    l.points.push_back({a.x(), a.y()});
-    l.points.push_back({c.x(), c.y()});
-    l.points.push_back({NAN, NAN});
-  }
-  if (!loops.empty()) top.push_back(l);
-  PlotOptions po;
-  po.title = gt.empty() ? "Top view (x-y)" : "Top view (x-y), estimates aligned to the ground truth (Sim3)";
-  po.x_label = "x [m]";
-  po.y_label = "y [m]";
-  po.equal_axes = true;
-  write_plot_png(out + "/trajectory_top.png", top, po);
-  PlotSeries t;
-  t.title = "time per frame";
-  t.style = "lines";
-  for (size_t k = 0; k < frame_ms.size(); ++k) t.points.push_back({static_cast<double>(k), frame_ms[k]});
-  PlotOptions pt;
-  pt.title = "Local layer time per frame";
-  pt.x_label = "frame";
-  pt.y_label = "ms";
-  write_plot_png(out + "/frame_time.png", {t}, pt);
-}
-
-}  // namespace
-
-namespace {
-
-// The run itself; `*summary_written` is set once OUT/summary.json exists (with "completed":
-// false), so that run_slam can say there why the run stopped.
-int run_slam_outputs(const RunOptions& o, bool* summary_written) {
-  const auto t_start = Clock::now();
+RunInputs open_run_inputs(const RunOptions& o) {
   if (o.input_dir.empty()) throw InputError("run: --input is required");
   if (o.out_dir.empty()) throw InputError("run: --out is required");
-  // A video or an image sequence goes through the video front end (apps/pipeline/video_run_loop.hpp).
-  const bool video = !is_observation_dataset(o.input_dir);
-  std::vector<FrameFault> frame_faults;
-  for (const std::string& text : o.frame_faults) frame_faults.push_back(parse_frame_fault(text));
-  if (!video && !frame_faults.empty())
+  RunInputs in;
+  in.video = input_kind(o.input_dir) == InputKind::video;
+  for (const std::string& text : o.frame_faults) in.frame_faults.push_back(parse_frame_fault(text));
+  if (!in.video && !in.frame_faults.empty())
     throw InputError(o.input_dir + ": --inject-frame-fault needs a video or image input, this is an observation dataset");
-  if (!video && (!o.viz_path.empty() || o.live))
+  if (!in.video && (!o.viz_path.empty() || o.live))
     throw InputError(o.input_dir + ": --viz and --live draw on images; this is an observation dataset");
-  VideoInput vin;
-  if (video) {
-    vin = open_video_input(o.input_dir, o.calib_path, o.fps, o.rescale_calib);
-    vin.source = with_frame_faults(std::move(vin.source), frame_faults);
+  if (in.video) {
+    in.vin = open_video_input(o.input_dir, o.calib_path, o.fps, o.rescale_calib);
+    in.vin.source = with_frame_faults(std::move(in.vin.source), in.frame_faults);
   }
-  PipelineConfig cfg = video ? read_pipeline_config(o.config_path, video_pipeline_defaults())
-                             : read_pipeline_config(o.config_path);
-  Dataset data;
-  if (video)
-    data.calibration = vin.calibration;
+  in.cfg = run_pipeline_config(o);
+  if (in.video)
+    in.data.calibration = in.vin.calibration;
   else
-    data = read_dataset(o.input_dir);
-  const Trajectory gt = !o.gt_path.empty() ? read_tum_trajectory(o.gt_path) : video ? vin.groundtruth : data.groundtruth;
+    in.data = read_dataset(o.input_dir);
+  in.gt = !o.gt_path.empty() ? read_tum_trajectory(o.gt_path) : in.video ? in.vin.groundtruth : in.data.groundtruth;
   // A ground truth file without a pose would silently leave the run unevaluated.
-  if (!o.gt_path.empty() && gt.empty()) throw InputError(o.gt_path + ": no poses (an empty ground truth)");
-  if (video && o.gt_path.empty() && !vin.source->info().groundtruth_path.empty() && gt.empty())
-    throw InputError(vin.source->info().groundtruth_path + ": no poses (an empty ground truth)");
-  if (o.single_map) cfg.local.single_map = true;
-  if (o.no_loop_closure) cfg.global.max_candidates_per_submap = 0;
-  // The filter's OpenMP regions are small: one thread for them, the other core for the global
-  // layer. Results do not depend on it (tested), and --deterministic fixes it anyway.
-  omp_set_num_threads(1);
-  cfg.global.pose_graph.threads = 1;
-  cfg.joining.solver.threads = 1;
+  if (!o.gt_path.empty() && in.gt.empty()) throw InputError(o.gt_path + ": no poses (an empty ground truth)");
+  if (in.video && o.gt_path.empty() && !in.vin.source->info().groundtruth_path.empty() && in.gt.empty())
+    throw InputError(in.vin.source->info().groundtruth_path + ": no poses (an empty ground truth)");
+  if (o.single_map) in.cfg.local.single_map = true;
+  if (o.no_loop_closure) in.cfg.global.max_candidates_per_submap = 0;
+  return in;
+}
 
-  const std::string out = o.out_dir, submap_dir = o.out_dir + "/submaps";
+// The filter's OpenMP regions are small: one thread for them, the other core for the global
+// layer. Results do not depend on it (tested), and --deterministic fixes it anyway.
+void fix_thread_counts(PipelineConfig* cfg) {
+  omp_set_num_threads(1);
+  cfg->global.pose_graph.threads = 1;
+  cfg->joining.solver.threads = 1;
+}
+
+// OUT, OUT/submaps, the run's manifest and a first summary.json that says "completed": false
+// until the end, so that a run that dies says so.
+nlohmann::json start_outputs(const RunOptions& o, bool video, bool* summary_written) {
+  const std::string& out = o.out_dir;
   ensure_directory(out);
-  ensure_directory(submap_dir);
+  ensure_directory(out + "/submaps");
   if (o.resume && video)
     throw InputError(out + ": --resume works on observation datasets only so far (a video run's patch templates are not in its submap files)");
   if (!o.resume) write_run_manifest(o);
   nlohmann::json summary;
-  summary["completed"] = false;  // until the end: a run that dies says so
+  summary["completed"] = false;
   summary["input"] = o.input_dir;
   write_file_atomically(out + "/summary.json", summary.dump(2) + "\n");
   *summary_written = true;
+  return summary;
+}
 
-  long frames = o.max_frames > 0 ? std::min<long>(o.max_frames, static_cast<long>(data.groundtruth.size()))
-                                 : static_cast<long>(data.groundtruth.size());
-  if (video) {  // what the container announces, for the progress bar; the count is the loop's
-    const long n = vin.source->info().frame_count;
+// The frames of an observation dataset to run (--max-frames); for a video, what the container
+// announces, for the progress bar (the count is the loop's).
+long frames_to_run(const RunOptions& o, const RunInputs& in) {
+  long frames = o.max_frames > 0 ? std::min<long>(o.max_frames, static_cast<long>(in.data.groundtruth.size()))
+                                 : static_cast<long>(in.data.groundtruth.size());
+  if (in.video) {
+    const long n = in.vin.source->info().frame_count;
     frames = o.max_frames > 0 && (n < 0 || o.max_frames < n) ? o.max_frames : std::max(0L, n);
   }
-  const PinholeRadTanCamera camera(data.calibration);
-  const WorldStart ws = world_start(data);
-  std::set<long> known_ids;
-  for (const KnownPoint& k : ws.known_in_base) known_ids.insert(k.id);
+  return frames;
+}
 
-  SubmapBuilder builder(camera, cfg.local);
-  GlobalWorker worker(cfg.global, cfg.joining, o.deterministic);
-  std::vector<SubmapFrames> submap_frames_list;
-  std::vector<Submap> ends;  // end poses and links, for the open-loop chain (features dropped)
-  // A closed submap goes to the outputs' lists and the global layer; `store` writes it first,
-  // a resumed run replays the ones already on disk.
-  const auto take = [&](Submap s) {
-    submap_frames_list.push_back(submap_frames(s));
+// Where a closed submap goes: the outputs' records and the global layer. `store` writes it to
+// OUT/submaps first; a resumed run `take`s the ones already there.
+class SubmapSink {
+ public:
+  SubmapSink(std::string dir, GlobalWorker* worker) : dir_(std::move(dir)), worker_(worker) {}
+
+  void take(Submap s) {
+    records_.frames.push_back(submap_frames(s));
     Submap light;
     light.id = s.id;
     light.previous_id = s.previous_id;
     light.end_pose_base = s.end_pose_base;
-    ends.push_back(light);
-    worker.submit(std::move(s));
-  };
-  const auto store = [&](std::vector<Submap> closed) {
-    for (Submap& s : closed) {
-      write_submap(submap_dir + "/" + submap_file_name(s.id), s);
-      take(std::move(s));
-    }
-  };
-  long first_frame = 0;
-  if (o.resume) {
-    std::vector<Submap> done = read_closed_submaps(submap_dir);
-    if (!done.empty()) {
-      first_frame = done.back().last_frame + 1;
-      builder.resume_after(done.back());
-      for (Submap& s : done) take(std::move(s));
-    }
-    summary["resumed_from_frame"] = first_frame;
+    records_.ends.push_back(light);
+    worker_->submit(std::move(s));
   }
 
-  ProgressBar progress(frames, o.progress && stderr_is_terminal());
-  std::vector<double> frame_ms;
-  long tracked = 0;
-  double last_timestamp_s = 0;
-  if (video) {
-    const VideoLoopResult v = run_video_frames(vin, camera, builder, cfg.video, cfg.local.tracker.map, o.max_frames,
-                                               store, progress, &frame_ms, {o.viz_path, o.live});
-    frames = v.frames;
-    tracked = v.frames_tracked;
-    last_timestamp_s = v.last_timestamp_s;
-    summary["front_end"] = video_loop_json(v);
-    // A video cut short (README, "Reliability"): the run goes on with the frames that decode,
-    // and says so on stderr and in the summary.
-    summary["truncated"] = v.truncated;
-    if (v.truncated)
-      std::fprintf(stderr, "srslam: warning: %s: the video stops decoding after %ld of the %ld frames its container announces (truncated); the run used those %ld\n",
-                   o.input_dir.c_str(), v.frames, vin.source->info().frame_count, v.frames);
-    if (!frame_faults.empty()) {
-      nlohmann::json injected = nlohmann::json::array();
-      for (const FrameFault& f : frame_faults)
-        injected.push_back({{"kind", to_string(f.kind)}, {"first", f.first}, {"count", f.count}});
-      summary["frame_faults"] = injected;
+  void store(std::vector<Submap> closed) {
+    for (Submap& s : closed) {
+      write_submap(dir_ + "/" + submap_file_name(s.id), s);
+      take(std::move(s));
     }
   }
-  if (!video && frames > 0 && first_frame == 0) builder.start(0, data.groundtruth[0].timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
-                                ws.known_in_base);
+
+  const ClosedSubmapRecords& records() const { return records_; }
+
+ private:
+  std::string dir_;
+  GlobalWorker* worker_;
+  ClosedSubmapRecords records_;
+};
+
+// The builder continues after the last submap on disk, and the ones there are replayed.
+// Returns the first frame still to process.
+long resume_from_disk(const std::string& submap_dir, SubmapBuilder* builder, SubmapSink* sink,
+                      nlohmann::json* summary) {
+  long first_frame = 0;
+  std::vector<Submap> done = read_closed_submaps(submap_dir);
+  if (!done.empty()) {
+    first_frame = done.back().last_frame + 1;
+    builder->resume_after(done.back());
+    for (Submap& s : done) sink->take(std::move(s));
+  }
+  (*summary)["resumed_from_frame"] = first_frame;
+  return first_frame;
+}
+
+// What the per-frame loop of either input leaves for the outputs.
+struct FrameLoop {
+  long frames = 0;                 // run (a video's: those that decoded)
+  long tracked = 0;                // a video's; an observation dataset's is the builder's
+  double last_timestamp_s = 0;     // a video's
   long nan_observations_injected = 0;
-  for (long f = first_frame; !video && f < frames; ++f) {
+  std::vector<double> frame_ms;    // the local layer's time per frame
+};
+
+FrameLoop run_video_input(const RunOptions& o, RunInputs& in, const PinholeRadTanCamera& camera,
+                          SubmapBuilder& builder, SubmapSink& sink, ProgressBar& progress, nlohmann::json* summary) {
+  FrameLoop r;
+  const VideoLoopResult v =
+      run_video_frames(in.vin, camera, builder, in.cfg.video, in.cfg.local.tracker.map, o.max_frames,
+                       [&sink](std::vector<Submap> closed) { sink.store(std::move(closed)); }, progress,
+                       &r.frame_ms, {o.viz_path, o.live});
+  r.frames = v.frames;
+  r.tracked = v.frames_tracked;
+  r.last_timestamp_s = v.last_timestamp_s;
+  (*summary)["front_end"] = video_loop_json(v);
+  // A video cut short (README, "Reliability"): the run goes on with the frames that decode,
+  // and says so on stderr and in the summary.
+  (*summary)["truncated"] = v.truncated;
+  if (v.truncated)
+    std::fprintf(stderr, "srslam: warning: %s: the video stops decoding after %ld of the %ld frames its container announces (truncated); the run used those %ld\n",
+                 o.input_dir.c_str(), v.frames, in.vin.source->info().frame_count, v.frames);
+  if (!in.frame_faults.empty()) {
+    nlohmann::json injected = nlohmann::json::array();
+    for (const FrameFault& f : in.frame_faults)
+      injected.push_back({{"kind", to_string(f.kind)}, {"first", f.first}, {"count", f.count}});
+    (*summary)["frame_faults"] = injected;
+  }
+  return r;
+}
+
+// Frames [first_frame, frames) of an observation dataset through the builder.
+FrameLoop run_observation_frames(const RunInputs& in, const WorldStart& ws, long first_frame, long frames,
+                                 SubmapBuilder& builder, SubmapSink& sink, ProgressBar& progress) {
+  const Dataset& data = in.data;
+  FrameLoop r;
+  r.frames = frames;
+  std::set<long> known_ids;
+  for (const KnownPoint& k : ws.known_in_base) known_ids.insert(k.id);
+  if (frames > 0 && first_frame == 0)
+    builder.start(0, data.groundtruth[0].timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
+                  ws.known_in_base);
+  for (long f = first_frame; f < frames; ++f) {
     const auto t0 = Clock::now();
     const auto [lo, hi] = data.observations_of_frame(f);
     FrameObservations seen;
@@ -282,153 +233,123 @@ int run_slam_outputs(const RunOptions& o, bool* summary_written) {
     for (size_t i = lo; i < hi; ++i) {
       const Observation& ob = data.observations[i];
       Eigen::Vector2d uv = ob.uv;
-      if (injected_fault(f, ob.landmark_id, cfg.faults.nan_observation_fraction)) {
+      if (injected_fault(f, ob.landmark_id, in.cfg.faults.nan_observation_fraction)) {
         uv.setConstant(std::nan(""));
-        ++nan_observations_injected;
+        ++r.nan_observations_injected;
       }
       seen[ob.landmark_id] = uv;
       if (!known_ids.count(ob.landmark_id)) candidates.push_back({ob.landmark_id, uv});
     }
-    const BuilderFrameReport r = builder.process(f, data.groundtruth[static_cast<size_t>(f)].timestamp_s, seen, candidates);
-    if (r.closed) store(builder.take_closed());
-    frame_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    const BuilderFrameReport report =
+        builder.process(f, data.groundtruth[static_cast<size_t>(f)].timestamp_s, seen, candidates);
+    if (report.closed) sink.store(builder.take_closed());
+    r.frame_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
     progress.update(f + 1, "submap " + std::to_string(builder.current_submap_id()));
   }
-  builder.finish();
-  store(builder.take_closed());
-  if (!video) tracked = builder.frames_tracked();  // a resumed run's count includes the replayed submaps
-  progress.finish();
-  const GlobalMapper& mapper = worker.finish();
+  return r;
+}
 
-  // Trajectories: after the global layer, and the odometry chain before any loop closure. The
-  // outputs are the pose graph's unless `outputs_from_joining` is set: the joined answer is
-  // measured worse on the regression loops (README, "Submap joining": the hand-off velocity is
-  // not linked between submaps yet), so it is written beside them as trajectory_joined.txt. A
-  // base the join skipped (unusable record) keeps its pose-graph estimate.
-  const JoinedMap& joined = worker.joiner().last();
-  const bool use_joined = joined.usable && cfg.outputs_from_joining;
-  std::map<long, Sim3> graph_bases, chain;
-  for (long id : mapper.base_ids())
-    if (const auto T = mapper.base_pose(id)) graph_bases[id] = *T;
-  std::map<long, Sim3> joined_bases = graph_bases;
-  if (joined.usable)
-    for (const auto& [id, T] : joined.solve.bases) joined_bases[id] = T;
-  std::map<long, Sim3> bases = use_joined ? joined_bases : graph_bases;
-  Sim3 T = Sim3();
-  for (const Submap& s : ends) {
-    chain[s.id] = T;
-    T = T * Sim3::from_se3(s.end_pose_base);
-  }
-  const Trajectory est = trajectory_from_bases(submap_frames_list, bases, ws.T_W_B0);
-  const Trajectory open_loop = trajectory_from_bases(submap_frames_list, chain, ws.T_W_B0);
-  const Trajectory pose_graph = trajectory_from_bases(submap_frames_list, graph_bases, ws.T_W_B0);
-  const Trajectory joined_trajectory =
-      joined.usable ? trajectory_from_bases(submap_frames_list, joined_bases, ws.T_W_B0) : Trajectory();
-  write_tum_trajectory(out + "/trajectory.txt", est);
-  if (joined.usable) write_tum_trajectory(out + "/trajectory_joined.txt", joined_trajectory);
-  write_tum_trajectory(out + "/trajectory_open_loop.txt", open_loop);
-
-  std::vector<PlyPoint> ply;
-  const Sim3 W = Sim3::from_se3(ws.T_W_B0);
-  if (use_joined) {
-    for (const JoinedLandmark& l : joined.landmarks) ply.push_back({W * l.position_world, l.id, 0});
-  } else {
-    for (const WorldLandmark& l : mapper.world_landmarks()) ply.push_back({W * l.position_world, l.id, 0});
-  }
-  std::vector<Eigen::Vector3d> base_positions;
-  for (const auto& [id, Tb] : bases) {
-    base_positions.push_back((W * Tb).translation());
-    ply.push_back({base_positions.back(), id, 1});
-  }
-  write_map_ply(out + "/map.ply", ply);
-
-  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> loop_segments;
-  nlohmann::json loop_json = nlohmann::json::array();
-  for (const LoopEdge& e : mapper.accepted_loop_edges()) {
-    if (bases.count(e.old_id) && bases.count(e.new_id))
-      loop_segments.push_back({(W * bases[e.old_id]).translation(), (W * bases[e.new_id]).translation()});
-    const Eigen::Vector3d t = e.T_old_new.translation(), phi = e.T_old_new.rotation().log();
-    loop_json.push_back({{"old_submap", e.old_id}, {"new_submap", e.new_id}, {"inliers", e.inliers},
-                         {"rms_error_m", e.rms_error_m}, {"scale", e.T_old_new.scale()},
-                         {"translation", {t.x(), t.y(), t.z()}}, {"rotation_log", {phi.x(), phi.y(), phi.z()}}});
-  }
-
-  const GlobalMapperStats& st = mapper.stats();
-  const size_t decile = std::max<size_t>(1, frame_ms.size() / 10);
-  summary["completed"] = true;
-  summary["frames"] = frames;
-  summary["frames_tracked"] = tracked;
-  summary["submaps"] = static_cast<long>(submap_frames_list.size());
-  summary["loops_closed"] = st.loops_closed;
-  summary["loop_candidates_rejected"] = st.loop_candidates_rejected;
-  summary["loop_edges"] = loop_json;  // accepted, T_old_new: p_old ≈ s·R·p_new + t
-  summary["max_state_size"] = builder.max_state_dim();
-  summary["frame_ms"] = {{"p50", percentile(frame_ms, 0.5)}, {"p90", percentile(frame_ms, 0.9)},
-                         {"max", frame_ms.empty() ? 0.0 : *std::max_element(frame_ms.begin(), frame_ms.end())}};
-  summary["frame_ms_first_decile_p50"] = percentile(slice(frame_ms, 0, decile), 0.5);
-  summary["frame_ms_last_decile_p50"] = percentile(slice(frame_ms, frame_ms.size() - decile, frame_ms.size()), 0.5);
-  summary["global_solve_ms"] = {{"total", st.total_solve_ms}, {"max", st.max_solve_ms}};
-  summary["numerical_recoveries"] = builder.numerical_recoveries();
+// summary.json's counters of the local and global layers, and the settings they ran with.
+void add_layer_counters(const RunOptions& o, const PipelineConfig& cfg, const FrameLoop& run,
+                        const SubmapBuilder& builder, const GlobalMapperStats& st, nlohmann::json* summary) {
+  nlohmann::json& s = *summary;
+  s["max_state_size"] = builder.max_state_dim();
+  s["global_solve_ms"] = {{"total", st.total_solve_ms}, {"max", st.max_solve_ms}};
+  s["numerical_recoveries"] = builder.numerical_recoveries();
   if (cfg.faults.nan_observation_fraction > 0 || cfg.local.filter_options.inject_update_failure_every > 0)
-    summary["faults_injected"] = {{"nan_observations", nan_observations_injected},
-                                  {"update_failure_every", cfg.local.filter_options.inject_update_failure_every}};
+    s["faults_injected"] = {{"nan_observations", run.nan_observations_injected},
+                            {"update_failure_every", cfg.local.filter_options.inject_update_failure_every}};
   // How the odometry edges had to be weighted (global/mapper/edge_information.hpp): a feature block
   // without information, a 7×7 that needed jitter, or the configured fallback sigmas.
-  summary["odometry_weighting"] = {{"marginalisation_degenerate", st.marginalisation_degenerate},
-                                   {"jitter", st.odometry_jitter},
-                                   {"fallbacks", st.odometry_fallbacks}};
-  summary["null_directions_dropped"] = builder.null_directions_dropped();
-  summary["handoff_failures"] = builder.handoff_failures();
-  summary["mode"] = o.single_map ? "single_map" : "submaps";
-  summary["deterministic"] = o.deterministic;
-  summary["loop_closure"] = !o.no_loop_closure;
-  // The joining problem (global/mapper/submap_joiner.hpp): solved after accepted loops and once at the
-  // end; the figures of the last solve are the final one's. A failed solve is an event: counted,
-  // logged, and the pose graph's answer is used.
-  const SubmapJoinerStats& js = worker.joiner().stats();
-  const JoiningResult& jr = joined.solve;
-  summary["joining"] = {{"runs", js.runs},
-                        {"failures", js.failures},
-                        {"ms_total", js.total_ms},
-                        {"ms_max", js.max_ms},
-                        {"status", js.runs > 0 ? to_string(jr.status) : "not run"},
-                        {"used_for_outputs", use_joined},
-                        {"initial_cost", jr.initial_cost},
-                        {"final_cost", jr.final_cost},
-                        {"iterations", jr.iterations},
-                        {"landmarks", static_cast<long>(joined.landmarks.size())},
-                        {"split_landmarks", joined.split_landmarks},
-                        {"submaps_with_end_pose", jr.submaps_with_end_pose},
-                        {"submaps_marginalised", jr.submaps_marginalised},
-                        {"skipped_submaps", static_cast<long>(jr.skipped_submap_ids.size())}};
-  nlohmann::json chi2 = nlohmann::json::array();
-  for (const auto& [id, c] : jr.submap_chi2)
-    chi2.push_back({{"submap", id}, {"chi2", c}, {"rows", joined.submap_rows.count(id) ? joined.submap_rows.at(id) : 0}});
-  summary["joining"]["submap_chi2"] = chi2;  // per submap at the final solution, beside its R's rows
-  if (!gt.empty() && frames > 0) {
-    // Only the part of the truth the run covered (--max-frames), so the path length is ours.
-    const double t_end = (video ? last_timestamp_s : data.groundtruth[static_cast<size_t>(frames - 1)].timestamp_s) + 1e-6;
-    Trajectory covered;
-    for (const StampedPose& p : gt)
-      if (p.timestamp_s <= t_end) covered.push_back(p);
-    summary["ate"] = metrics_to_json(evaluate_trajectory(covered, est, {}));
-    summary["ate_open_loop"] = metrics_to_json(evaluate_trajectory(covered, open_loop, {}));
-    // The pose graph's trajectory (equal to `ate` unless outputs_from_joining), and the joined one.
-    summary["ate_pose_graph"] = metrics_to_json(evaluate_trajectory(covered, pose_graph, {}));
-    if (joined.usable) summary["ate_joined"] = metrics_to_json(evaluate_trajectory(covered, joined_trajectory, {}));
-  }
-  write_plots(out, est.empty() ? Trajectory() : gt, est, open_loop, base_positions, loop_segments, frame_ms);
+  s["odometry_weighting"] = {{"marginalisation_degenerate", st.marginalisation_degenerate},
+                             {"jitter", st.odometry_jitter},
+                             {"fallbacks", st.odometry_fallbacks}};
+  s["null_directions_dropped"] = builder.null_directions_dropped();
+  s["handoff_failures"] = builder.handoff_failures();
+  s["mode"] = o.single_map ? "single_map" : "submaps";
+  s["deterministic"] = o.deterministic;
+  s["loop_closure"] = !o.no_loop_closure;
+}
+
+// The closing summary.json ("completed": true) and the run's line on stdout.
+void finish_summary(const std::string& out, const FrameLoop& run, size_t submaps, long loops_closed,
+                    Clock::time_point t_start, nlohmann::json* summary) {
+  nlohmann::json& s = *summary;
   const double wall_s = std::chrono::duration<double>(Clock::now() - t_start).count();
-  summary["fps"] = wall_s > 0 ? frames / wall_s : 0.0;
-  summary["wall_s"] = wall_s;
-  write_file_atomically(out + "/summary.json", summary.dump(2) + "\n");
-  std::printf("run: %ld frames (%ld tracked), %zu submaps, %ld loops closed, %.1f frames/s", frames, tracked,
-              submap_frames_list.size(), st.loops_closed, summary["fps"].get<double>());
-  if (summary.contains("ate"))
+  s["fps"] = wall_s > 0 ? run.frames / wall_s : 0.0;
+  s["wall_s"] = wall_s;
+  write_file_atomically(out + "/summary.json", s.dump(2) + "\n");
+  std::printf("run: %ld frames (%ld tracked), %zu submaps, %ld loops closed, %.1f frames/s", run.frames, run.tracked,
+              submaps, loops_closed, s["fps"].get<double>());
+  if (s.contains("ate"))
     std::printf(", ATE %.3f m (%.2f %% of the path; pose graph %.3f m, open loop %.3f m)",
-                summary["ate"]["ate_rmse"].get<double>(), summary["ate"]["ate_percent_of_path"].get<double>(),
-                summary["ate_pose_graph"]["ate_rmse"].get<double>(), summary["ate_open_loop"]["ate_rmse"].get<double>());
+                s["ate"]["ate_rmse"].get<double>(), s["ate"]["ate_percent_of_path"].get<double>(),
+                s["ate_pose_graph"]["ate_rmse"].get<double>(), s["ate_open_loop"]["ate_rmse"].get<double>());
   std::printf("\n");
+}
+
+// Everything written once the global layer has finished. The joining problem
+// (global/mapper/submap_joiner.hpp) was solved after accepted loops and once at the end; a
+// failed solve is an event (counted, logged) and the pose graph's answer is used. The joined
+// answer measures worse on the regression loops (README, "Submap joining": the hand-off
+// velocity is not linked between submaps yet), so it goes beside the outputs unless
+// `outputs_from_joining` is set.
+void write_run_outputs(const RunOptions& o, const RunInputs& in, const WorldStart& ws, const SubmapBuilder& builder,
+                       const GlobalWorker& worker, const GlobalMapper& mapper, const ClosedSubmapRecords& submaps,
+                       const FrameLoop& run, Clock::time_point t_start, nlohmann::json* summary) {
+  const JoinedMap& joined = worker.joiner().last();
+  const RunTrajectories tr =
+      assemble_run_trajectories(mapper, joined, in.cfg.outputs_from_joining, submaps, ws.T_W_B0);
+  write_trajectory_files(o.out_dir, tr);
+  const std::vector<Eigen::Vector3d> base_positions = write_run_map(o.out_dir, mapper, joined, tr, ws.T_W_B0);
+  const LoopEdgeOutputs loops = loop_edge_outputs(mapper, tr.bases, ws.T_W_B0);
+
+  const GlobalMapperStats& st = mapper.stats();
+  nlohmann::json& s = *summary;
+  s["completed"] = true;
+  s["frames"] = run.frames;
+  s["frames_tracked"] = run.tracked;
+  s["submaps"] = static_cast<long>(submaps.frames.size());
+  s["loops_closed"] = st.loops_closed;
+  s["loop_candidates_rejected"] = st.loop_candidates_rejected;
+  s["loop_edges"] = loops.edges;
+  add_frame_times(run.frame_ms, summary);
+  add_layer_counters(o, in.cfg, run, builder, st, summary);
+  s["joining"] = joining_json(worker.joiner().stats(), joined, tr.use_joined);
+  if (!in.gt.empty() && run.frames > 0) {
+    const double t_end =
+        (in.video ? run.last_timestamp_s : in.data.groundtruth[static_cast<size_t>(run.frames - 1)].timestamp_s) + 1e-6;
+    add_trajectory_errors(in.gt, t_end, tr, summary);
+  }
+  write_plots(o.out_dir, tr.estimate.empty() ? Trajectory() : in.gt, tr.estimate, tr.open_loop, base_positions,
+              loops.segments, run.frame_ms);
+  finish_summary(o.out_dir, run, submaps.frames.size(), st.loops_closed, t_start, summary);
+}
+
+// The run itself; `*summary_written` is set once OUT/summary.json exists (with "completed":
+// false), so that run_slam can say there why the run stopped.
+int run_slam_outputs(const RunOptions& o, bool* summary_written) {
+  const auto t_start = Clock::now();
+  RunInputs in = open_run_inputs(o);
+  fix_thread_counts(&in.cfg);
+  nlohmann::json summary = start_outputs(o, in.video, summary_written);
+  const long frames = frames_to_run(o, in);
+  const PinholeRadTanCamera camera(in.data.calibration);
+  const WorldStart ws = world_start(in.data);
+
+  SubmapBuilder builder(camera, in.cfg.local);
+  GlobalWorker worker(in.cfg.global, in.cfg.joining, o.deterministic);
+  SubmapSink sink(o.out_dir + "/submaps", &worker);
+  const long first_frame = o.resume ? resume_from_disk(o.out_dir + "/submaps", &builder, &sink, &summary) : 0;
+  ProgressBar progress(frames, o.progress && stderr_is_terminal());
+  FrameLoop run = in.video ? run_video_input(o, in, camera, builder, sink, progress, &summary)
+                           : run_observation_frames(in, ws, first_frame, frames, builder, sink, progress);
+  builder.finish();
+  sink.store(builder.take_closed());
+  if (!in.video) run.tracked = builder.frames_tracked();  // a resumed run's count includes the replayed submaps
+  progress.finish();
+  const GlobalMapper& mapper = worker.finish();
+  write_run_outputs(o, in, ws, builder, worker, mapper, sink.records(), run, t_start, &summary);
   return 0;
 }
 
