@@ -14,6 +14,7 @@ option(SRSLAM_NATIVE "Tune for this CPU (-march=native); off for portable binari
 option(SRSLAM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SRSLAM_BUILD_TESTS "Build the tests" ON)
 option(SRSLAM_FUZZ "Build the libFuzzer targets in tests/fuzz (clang; implies SRSLAM_SANITIZE)" OFF)
+option(SRSLAM_TSAN "Build with ThreadSanitizer (scripts/tsan: the threaded pipeline's tests)" OFF)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
@@ -64,6 +65,13 @@ endif()
 if(SRSLAM_SANITIZE)
   target_compile_options(srslam_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   target_link_options(srslam_options INTERFACE -fsanitize=address,undefined)
+endif()
+if(SRSLAM_TSAN)
+  if(SRSLAM_SANITIZE)
+    message(FATAL_ERROR "SRSLAM_TSAN and SRSLAM_SANITIZE exclude each other: one sanitizer per build folder")
+  endif()
+  target_compile_options(srslam_options INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(srslam_options INTERFACE -fsanitize=thread)
 endif()
 target_include_directories(srslam_options INTERFACE ${PROJECT_SOURCE_DIR})
 

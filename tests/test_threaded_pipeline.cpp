@@ -1,0 +1,75 @@
+// The threaded pipeline (the global layer on its own thread, frames decoded on another) against
+// the inline one: the local layer must not notice the threads, so the open-loop trajectory of a
+// threaded run is bit for bit the --deterministic one, on a synthetic loop (global worker) and on
+// a rendered video (global worker and frame prefetcher). scripts/tsan runs these tests under
+// ThreadSanitizer, where any data race between the threads fails them.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "apps/pipeline/run_pipeline.hpp"
+#include "datasets/dataset.hpp"
+#include "datasets/render_dataset.hpp"
+#include "datasets/synthetic_world.hpp"
+#include "tests/support/test_support.hpp"
+
+namespace srslam {
+namespace {
+
+std::string slurp(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+class ThreadedPipeline : public TempDirTest {
+ protected:
+  nlohmann::json run(const std::string& input, const std::string& name, bool deterministic) {
+    RunOptions o;
+    o.input_dir = input;
+    o.out_dir = (dir_ / name).string();
+    o.deterministic = deterministic;
+    o.progress = false;
+    EXPECT_EQ(run_slam(o), 0);
+    return nlohmann::json::parse(slurp(dir_ / name / "summary.json"));
+  }
+  void expect_same_local_layer(const std::string& input) {
+    const nlohmann::json threaded = run(input, "threaded", false);
+    const nlohmann::json inline_run = run(input, "inline", true);
+    EXPECT_TRUE(threaded["completed"].get<bool>());
+    EXPECT_EQ(threaded["submaps"], inline_run["submaps"]);
+    const std::string open = slurp(dir_ / "threaded" / "trajectory_open_loop.txt");
+    EXPECT_FALSE(open.empty());
+    EXPECT_EQ(open, slurp(dir_ / "inline" / "trajectory_open_loop.txt"));
+    EXPECT_LT(threaded["ate"]["ate_percent_of_path"].get<double>(), 1.0);
+  }
+};
+
+TEST_F(ThreadedPipeline, SyntheticLoopLocalLayerIgnoresTheGlobalThread) {
+  SyntheticOptions so;
+  so.frames = 700;
+  so.seed = 4;
+  so.gross_outlier_fraction = 0.03;
+  const std::string data = (dir_ / "data").string();
+  write_dataset(data, simulate_scenario("loop", so));
+  expect_same_local_layer(data);
+}
+
+TEST_F(ThreadedPipeline, RenderedVideoLocalLayerIgnoresDecodeAndGlobalThreads) {
+  RenderDatasetOptions r;
+  r.frames = 240;
+  r.seed = 2;
+  r.procedural_textures_only = true;
+  const std::string data = (dir_ / "room").string();
+  ASSERT_EQ(write_rendered_dataset(data, r).frames, 240);
+  expect_same_local_layer(data);
+}
+
+}  // namespace
+}  // namespace srslam
