@@ -415,5 +415,126 @@ TEST_F(SubmapIo, ListingSortsByIdAndIgnoresOtherFiles) {
   EXPECT_TRUE(names_file(input_error_of([&] { list_submap_files(missing); }), missing));
 }
 
+// Records of every format version from 4 on stay readable: tests/data holds one small record per
+// version, written once by that version's writer (FixtureRecord, below, is what was written), and
+// each is read back here and checked against the values written, as literals, so that a change
+// of the reader that loses an old format fails here. Each change of the format bumps
+// Submap::kFormatVersion once and adds a fixture of the new version beside the old ones (run
+// DISABLED_WriteTodaysFixture once, check the file in); the old fixtures stay and keep passing.
+//
+// Formats 2 and 3 have no fixture: the reader accepts only Submap::kFormatVersion and refuses any
+// other version as "unsupported format version" (WrongVersionIsNamed), so records of those
+// formats are not readable today.
+Submap fixture_record() {
+  Eigen::Matrix3d R;
+  R << 0.6, -0.8, 0.0, 0.8, 0.6, 0.0, 0.0, 0.0, 1.0;  // 53.13° about z
+  Submap s;
+  s.id = 7;
+  s.previous_id = 6;
+  s.first_frame = 140;
+  s.last_frame = 142;
+  s.frame_timestamps_s = {7.0, 7.03125, 7.0625};
+  for (int i = 0; i < 3; ++i)
+    s.frame_poses_base.push_back(SE3(SO3(i == 0 ? Eigen::Matrix3d(Eigen::Matrix3d::Identity()) : R),
+                                     Eigen::Vector3d(0.25 * i, -0.125 * i, 0.5 * i)));
+  s.end_pose_base = SE3(SO3(R), Eigen::Vector3d(0.75, -0.5, 1.5));
+  s.features = {{101, Eigen::Vector3d(1.0, 2.0, 8.0), true}, {205, Eigen::Vector3d(-1.5, 0.25, 6.5), false}};
+  s.exports_end_velocity = true;
+  s.end_velocity << 0.5, 0.0, 0.25, 0.0, 0.125, -0.0625;
+  s.exports_start_velocity = true;
+  s.start_velocity << 0.375, 0.0, 0.25, 0.0, 0.0625, 0.0;
+  const Eigen::Index n = s.exported_columns();  // 24
+  s.sqrt_information = Eigen::MatrixXd::Zero(n, n);
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index j = i; j < n; ++j) s.sqrt_information(i, j) = i == j ? 10.0 + i : 0.5 / (1 + j - i);
+  s.sqrt_information_offset = Eigen::VectorXd::Constant(n, 0.0);
+  s.sqrt_information_offset(3) = -0.25;
+  s.null_directions_dropped = 1;
+  s.end_pose_sqrt_information = 4.0 * Eigen::MatrixXd::Identity(6, 6);
+  s.end_pose_sqrt_information(0, 5) = 0.5;
+  s.handoff.mean = Eigen::VectorXd::LinSpaced(5, 0.0, 1.0);
+  s.handoff.sqrt_covariance = 0.5 * Eigen::MatrixXd::Identity(5, 5);
+  s.handoff.rotation_reference = R;
+  s.handoff.entry_ids = {101, 205};
+  s.handoff.entry_kinds = {0, 1};
+  s.handoff.rng_state = "5489 17";
+  s.run_counters = {143, 2, 58, 0, 1};
+  s.appearance.feature_ids = {101};
+  for (int b = 0; b < 32; ++b) s.appearance.descriptors.push_back(static_cast<uint8_t>(7 * b));
+  return s;
+}
+
+std::string fixture_path(uint32_t version) {
+  return std::string(SRSLAM_SOURCE_DIR) + "/tests/data/submap_format_v" + std::to_string(version) + ".bin";
+}
+
+TEST(SubmapFormatFixtures, DISABLED_WriteTodaysFixture) {
+  write_submap(fixture_path(Submap::kFormatVersion), fixture_record());
+}
+
+TEST(SubmapFormatFixtures, Version4IsRead) {
+  const std::string file = fixture_path(4);
+  std::ifstream in(file, std::ios::binary);
+  ASSERT_TRUE(in) << file;
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(bytes.size(), kVersionAt + 4);
+  EXPECT_EQ(bytes[kVersionAt], 4);  // little-endian u32
+  EXPECT_EQ(bytes.substr(kVersionAt + 1, 3), std::string(3, '\0'));
+
+  const Submap s = read_submap(file);
+  EXPECT_EQ(s.id, 7);
+  EXPECT_EQ(s.previous_id, 6);
+  EXPECT_FALSE(s.closed_by_lost_track);
+  EXPECT_EQ(s.first_frame, 140);
+  EXPECT_EQ(s.last_frame, 142);
+  EXPECT_EQ(s.frame_timestamps_s, (std::vector<double>{7.0, 7.03125, 7.0625}));
+  ASSERT_EQ(s.frame_poses_base.size(), 3u);
+  EXPECT_EQ(s.frame_poses_base[0].rotation().matrix(), Eigen::Matrix3d::Identity());
+  EXPECT_EQ(s.frame_poses_base[2].translation(), Eigen::Vector3d(0.5, -0.25, 1.0));
+  EXPECT_EQ(s.end_pose_base.rotation().matrix()(0, 1), -0.8);
+  EXPECT_EQ(s.end_pose_base.translation(), Eigen::Vector3d(0.75, -0.5, 1.5));
+  ASSERT_EQ(s.features.size(), 2u);
+  EXPECT_EQ(s.features[1].id, 205);
+  EXPECT_EQ(s.features[1].position_base, Eigen::Vector3d(-1.5, 0.25, 6.5));
+  EXPECT_TRUE(s.features[0].inherited);
+  EXPECT_FALSE(s.features[1].inherited);
+  EXPECT_TRUE(s.exports_end_velocity && s.exports_start_velocity);
+  EXPECT_EQ(s.end_velocity(5), -0.0625);
+  EXPECT_EQ(s.start_velocity(0), 0.375);
+  ASSERT_EQ(s.sqrt_information.rows(), 24);
+  ASSERT_EQ(s.sqrt_information.cols(), 24);
+  EXPECT_EQ(s.sqrt_information(0, 0), 10.0);
+  EXPECT_EQ(s.sqrt_information(23, 23), 33.0);
+  EXPECT_EQ(s.sqrt_information(2, 3), 0.25);
+  EXPECT_EQ(s.sqrt_information(3, 2), 0.0);
+  EXPECT_EQ(s.sqrt_information_offset.size(), 24);
+  EXPECT_EQ(s.sqrt_information_offset(3), -0.25);
+  EXPECT_EQ(s.null_directions_dropped, 1);
+  ASSERT_EQ(s.end_pose_sqrt_information.rows(), 6);
+  EXPECT_EQ(s.end_pose_sqrt_information(0, 5), 0.5);
+  EXPECT_EQ(s.end_pose_sqrt_information(5, 5), 4.0);
+  ASSERT_EQ(s.handoff.mean.size(), 5);
+  EXPECT_EQ(s.handoff.mean(4), 1.0);
+  EXPECT_EQ(s.handoff.sqrt_covariance(2, 2), 0.5);
+  EXPECT_EQ(s.handoff.rotation_reference(1, 0), 0.8);
+  EXPECT_EQ(s.handoff.entry_ids, (std::vector<long>{101, 205}));
+  EXPECT_EQ(s.handoff.entry_kinds, (std::vector<uint8_t>{0, 1}));
+  EXPECT_EQ(s.handoff.rng_state, "5489 17");
+  EXPECT_EQ(s.run_counters.frames_tracked, 143);
+  EXPECT_EQ(s.run_counters.max_state_dim, 58);
+  EXPECT_EQ(s.appearance.feature_ids, std::vector<long>{101});
+  ASSERT_EQ(s.appearance.descriptors.size(), 32u);
+  EXPECT_EQ(s.appearance.descriptors[31], 217);
+  EXPECT_EQ(s.appearance.descriptor_bytes, 32);
+}
+
+// The record the fixture of today's version holds is what fixture_record() builds today, bit for bit.
+TEST(SubmapFormatFixtures, TodaysFixtureIsWhatTodaysWriterWrites) {
+  std::ifstream in(fixture_path(Submap::kFormatVersion), std::ios::binary);
+  ASSERT_TRUE(in) << "no fixture of format " << Submap::kFormatVersion << " in tests/data";
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(bytes, serialize_submap(fixture_record()));
+}
+
 }  // namespace
 }  // namespace srslam
