@@ -168,6 +168,13 @@ TEST_F(Config, ReadsKeysInSections) {
   EXPECT_NO_THROW(c.finish());
 }
 
+TEST_F(Config, ReadsSectionsOfAJsonFile) {
+  ConfigReader c(write("sections.json", "{\"submap\": {\"max_features\": 40}, \"filter\": {\"name\": \"ukf\"}}"));
+  EXPECT_EQ(c.get_int("submap.max_features", 0), 40);
+  EXPECT_EQ(c.get_string("filter.name", ""), "ukf");
+  EXPECT_NO_THROW(c.finish());
+}
+
 TEST_F(Config, UnknownKeysInAndOutOfSectionsAreNamed) {
   const auto unknown = [&](const std::string& text, const std::string& key) {
     SCOPED_TRACE(text);

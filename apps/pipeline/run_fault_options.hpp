@@ -1,5 +1,5 @@
 #pragma once
-// Faults a reliability test injects into `srslam run` (README, "Reliability"). They are test
+// Faults a reliability test injects into `srslam run` (docs/reliability.md). They are test
 // hooks, not settings: hidden options of the command (--inject-update-failure-every,
 // --inject-nan-observations), never keys of its config file. None by default.
 
