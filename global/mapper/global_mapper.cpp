@@ -322,6 +322,32 @@ LoopCandidateResult GlobalMapper::verify_candidate(const CandidateCorrespondence
   return result;
 }
 
+// The pose graph solved with the new submap; the loops its gate rejects are marked, and counted.
+void GlobalMapper::solve_graph(GlobalUpdate* update) {
+  update->solve = graph_.optimize();
+  ++stats_.solves;
+  stats_.total_solve_ms += update->solve.solve_time_ms;
+  stats_.max_solve_ms = std::max(stats_.max_solve_ms, update->solve.solve_time_ms);
+  for (const std::size_t e : update->solve.rejected_loop_edges) {
+    const long loop_index = graph_edge_loop_[e];
+    if (loop_index < 0 || loops_[loop_index].rejected) continue;
+    loops_[loop_index].rejected = true;
+    update->gate_rejected_loops.push_back(loop_index);
+    ++stats_.loops_rejected_by_gate;
+    ++stats_.loop_candidates_rejected;
+  }
+  for (LoopCandidateResult& result : update->candidates)
+    if (result.loop_index >= 0 && loops_[result.loop_index].rejected) result.outcome = LoopOutcome::kRejectedByGate;
+  stats_.loops_closed = static_cast<long>(
+      std::count_if(loops_.begin(), loops_.end(), [](const LoopEdge& l) { return !l.rejected; }));
+
+  if (update->solve.status == PoseGraphStatus::kSolverFailure ||
+      update->solve.status == PoseGraphStatus::kInvalidInput) {
+    update->status = GlobalUpdateStatus::kSolverFailure;
+    update->message = std::string("pose graph: ") + to_string(update->solve.status) + ": " + update->solve.message;
+  }
+}
+
 GlobalUpdate GlobalMapper::add_submap(const Submap& submap) {
   GlobalUpdate update;
   update.submap_id = submap.id;
@@ -385,28 +411,7 @@ GlobalUpdate GlobalMapper::add_submap(const Submap& submap) {
   for (const CandidateCorrespondences& candidate : candidates)
     update.candidates.push_back(verify_candidate(candidate, current, &update));
 
-  update.solve = graph_.optimize();
-  ++stats_.solves;
-  stats_.total_solve_ms += update.solve.solve_time_ms;
-  stats_.max_solve_ms = std::max(stats_.max_solve_ms, update.solve.solve_time_ms);
-  for (const std::size_t e : update.solve.rejected_loop_edges) {
-    const long loop_index = graph_edge_loop_[e];
-    if (loop_index < 0 || loops_[loop_index].rejected) continue;
-    loops_[loop_index].rejected = true;
-    update.gate_rejected_loops.push_back(loop_index);
-    ++stats_.loops_rejected_by_gate;
-    ++stats_.loop_candidates_rejected;
-  }
-  for (LoopCandidateResult& result : update.candidates)
-    if (result.loop_index >= 0 && loops_[result.loop_index].rejected) result.outcome = LoopOutcome::kRejectedByGate;
-  stats_.loops_closed = static_cast<long>(
-      std::count_if(loops_.begin(), loops_.end(), [](const LoopEdge& l) { return !l.rejected; }));
-
-  if (update.solve.status == PoseGraphStatus::kSolverFailure ||
-      update.solve.status == PoseGraphStatus::kInvalidInput) {
-    update.status = GlobalUpdateStatus::kSolverFailure;
-    update.message = std::string("pose graph: ") + to_string(update.solve.status) + ": " + update.solve.message;
-  }
+  solve_graph(&update);
   return update;
 }
 

@@ -228,6 +228,7 @@ class GlobalMapper {
   // RANSAC, then the edge into the graph; stats and reseats counted, the result returned.
   LoopCandidateResult verify_candidate(const CandidateCorrespondences& candidate, const StoredSubmap& current,
                                        GlobalUpdate* update);
+  void solve_graph(GlobalUpdate* update);
   long new_node(const Sim3& initial);
   long add_graph_edge(const PoseGraphEdge& edge, long loop_index);
   // Moves the part of the graph holding one end of a loop onto the other's, so the loop holds
