@@ -100,9 +100,9 @@ void load_column(const Eigen::MatrixXd& S, Eigen::Index col, Eigen::Index i0, do
   }
 }
 
-// Out of line, as is target_lanes: the compiler fuses a multiply and an add where its vectoriser
-// finds the pair, so inlined code would round as the caller's shape decides, and an edit of the
-// caller could change a bit of the results.
+// Out of line: the compiler fuses a multiply and an add where its vectoriser finds the pair, so
+// inlined, this would round as the caller's shape decides, and an edit of the caller could change
+// a bit of the results.
 __attribute__((noinline)) void sigma_poses(const FilterState& st, const Eigen::MatrixXd& S, const SigmaSet& set,
                                            PoseRows* poses) {
   const Eigen::Index c = st.layout.camera_offset();
@@ -203,42 +203,6 @@ std::vector<TargetAtMean> targets_at_mean(const FilterState& st, const std::vect
   return at_mean;
 }
 
-// The target's entry at each sigma point of the batch from row i0: the mean plus ±γ times the
-// rows' entries in its columns (zero past the entry's last row, S being upper). Out of line for
-// the reason sigma_poses is.
-__attribute__((noinline)) void target_lanes(const TargetAtMean& a, const Eigen::MatrixXd& S, const SigmaSet& set,
-                                            Eigen::Index i0, TargetLanes* tl) {
-  const bool moves = a.offset >= 0 && set.gamma != 0.0;
-  const auto entry_lanes = [&](Eigen::Index k, double out[kLanes]) {
-    if (!moves) {
-      for (int l = 0; l < kLanes; ++l) out[l] = a.entry[k];
-      return;
-    }
-    double s_col[kLanes];
-    load_column(S, a.offset + k, i0, s_col);
-    for (int l = 0; l < kLanes; ++l) out[l] = a.entry[k] + set.gamma * s_col[l];
-  };
-  if (a.kind == MapEntryKind::xyz) {  // also a known point
-    for (int k = 0; k < 3; ++k) {
-      entry_lanes(k, tl->P[k]);
-      for (int l = 0; l < kLanes; ++l) tl->ray[k][l] = 0.0;
-    }
-    for (int l = 0; l < kLanes; ++l) tl->scale[l] = 1.0;
-  } else {
-    double azimuth[kLanes], elevation[kLanes];
-    entry_lanes(0, azimuth);
-    entry_lanes(1, elevation);
-    entry_lanes(2, tl->scale);
-    for (int k = 0; k < 3; ++k) entry_lanes(3 + k, tl->P[k]);
-    // Only rows that reach into θ, φ (i ≤ offset + 1) move the ray off the mean's.
-    const bool ray_moves = moves && i0 <= a.offset + 1;
-    for (int l = 0; l < kLanes; ++l) {
-      const Eigen::Vector3d m = ray_moves ? inverse_depth_ray(azimuth[l], elevation[l]) : a.ray;
-      for (int k = 0; k < 3; ++k) tl->ray[k][l] = m(k);
-    }
-  }
-}
-
 // A target is predictable when no batch of any of its sigma points failed to project.
 std::vector<bool> predictable_targets(const std::vector<char>& bad, Eigen::Index T, Eigen::Index per_target) {
   std::vector<bool> predictable(static_cast<size_t>(T), true);
@@ -276,9 +240,43 @@ SigmaProjections project_sigma_points(const PinholeRadTanCamera& camera, const F
     int s = 0;
     while (b >= batches[s]) b -= batches[s++];
     const SigmaSet& set = sets[s];
+    const TargetAtMean& a = at_mean[static_cast<size_t>(t)];
     const Eigen::Index i0 = b * kLanes;
+    const bool centre = set.gamma == 0.0;
+
+    // The target's entry at each sigma point of the batch: the mean plus ±γ times the rows'
+    // entries in its columns (zero past the entry's last row, S being upper). Written here, not
+    // in a helper: as one, inlined it rounds differently (see sigma_poses), out of line it is slower.
+    const bool moves = a.offset >= 0 && !centre;
+    const auto entry_lanes = [&](Eigen::Index k, double out[kLanes]) {
+      if (!moves) {
+        for (int l = 0; l < kLanes; ++l) out[l] = a.entry[k];
+        return;
+      }
+      double s_col[kLanes];
+      load_column(S, a.offset + k, i0, s_col);
+      for (int l = 0; l < kLanes; ++l) out[l] = a.entry[k] + set.gamma * s_col[l];
+    };
     TargetLanes tl;
-    target_lanes(at_mean[static_cast<size_t>(t)], S, set, i0, &tl);
+    if (a.kind == MapEntryKind::xyz) {  // also a known point
+      for (int k = 0; k < 3; ++k) {
+        entry_lanes(k, tl.P[k]);
+        for (int l = 0; l < kLanes; ++l) tl.ray[k][l] = 0.0;
+      }
+      for (int l = 0; l < kLanes; ++l) tl.scale[l] = 1.0;
+    } else {
+      double azimuth[kLanes], elevation[kLanes];
+      entry_lanes(0, azimuth);
+      entry_lanes(1, elevation);
+      entry_lanes(2, tl.scale);
+      for (int k = 0; k < 3; ++k) entry_lanes(3 + k, tl.P[k]);
+      // Only rows that reach into θ, φ (i ≤ offset + 1) move the ray off the mean's.
+      const bool ray_moves = moves && i0 <= a.offset + 1;
+      for (int l = 0; l < kLanes; ++l) {
+        const Eigen::Vector3d m = ray_moves ? inverse_depth_ray(azimuth[l], elevation[l]) : a.ray;
+        for (int k = 0; k < 3; ++k) tl.ray[k][l] = m(k);
+      }
+    }
     double u[kLanes], v[kLanes], valid[kLanes];
     project_lanes(camera, poses[s], i0, tl, u, v, valid);
 
