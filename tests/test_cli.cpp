@@ -210,8 +210,10 @@ TEST_F(Cli, PrintedConfigGivesTheSameRun) {
   int compared = 0;
   for (const fs::directory_entry& e : fs::recursive_directory_iterator(path("plain"))) {
     const std::string name = fs::relative(e.path(), path("plain")).string();
-    if (!e.is_regular_file() || name == "summary.json" || name == "run.json" || name.find(".png") != std::string::npos)
-      continue;  // timings, paths and plots of timings
+    // The estimates (the rest holds timings and paths).
+    const bool estimate = name == "map.ply" || name.rfind("submaps/", 0) == 0 ||
+                          (name.rfind("trajectory", 0) == 0 && fs::path(name).extension() == ".txt");
+    if (!e.is_regular_file() || !estimate) continue;
     EXPECT_EQ(slurp(e.path()), slurp(fs::path(path("configured")) / name)) << name;
     ++compared;
   }
