@@ -10,6 +10,8 @@ add_library(srslam_apps
   pipeline/progress_bar.cpp
   pipeline/run_pipeline.cpp
   pipeline/run_outputs.cpp
+  pipeline/submap_consistency_report.cpp
+  pipeline/frame_times.cpp
   pipeline/run_manifest.cpp
   pipeline/frame_prefetcher.cpp
   pipeline/video_run_loop.cpp

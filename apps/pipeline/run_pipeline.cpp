@@ -15,6 +15,7 @@
 #include "apps/pipeline/progress_bar.hpp"
 #include "apps/pipeline/run_manifest.hpp"
 #include "apps/pipeline/run_outputs.hpp"
+#include "apps/pipeline/submap_consistency_report.hpp"
 #include "apps/pipeline/video_run_loop.hpp"
 #include "common/atomic_file.hpp"
 #include "common/error.hpp"
@@ -185,7 +186,7 @@ struct FrameLoop {
   long tracked = 0;                // a video's; an observation dataset's is the builder's
   double last_timestamp_s = 0;     // a video's
   long nan_observations_injected = 0;
-  std::vector<double> frame_ms;    // the local layer's time per frame
+  std::vector<FrameTime> frame_times;  // one per frame
 };
 
 FrameLoop run_video_input(const RunOptions& o, RunInputs& in, const PinholeRadTanCamera& camera,
@@ -194,7 +195,7 @@ FrameLoop run_video_input(const RunOptions& o, RunInputs& in, const PinholeRadTa
   const VideoLoopResult v =
       run_video_frames(in.vin, camera, builder, in.cfg.video, in.cfg.local.tracker.map, o.max_frames,
                        [&sink](std::vector<Submap> closed) { sink.store(std::move(closed)); }, progress,
-                       &r.frame_ms, {o.viz_path, o.live});
+                       &r.frame_times, {o.viz_path, o.live});
   r.frames = v.frames;
   r.tracked = v.frames_tracked;
   r.last_timestamp_s = v.last_timestamp_s;
@@ -242,8 +243,19 @@ FrameLoop run_observation_frames(const RunInputs& in, const WorldStart& ws, long
     }
     const BuilderFrameReport report =
         builder.process(f, data.groundtruth[static_cast<size_t>(f)].timestamp_s, seen, candidates);
-    if (report.closed) sink.store(builder.take_closed());
-    r.frame_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    FrameTime ft;
+    ft.frame = f;
+    ft.state_size = builder.state_dim();
+    ft.visible_features = static_cast<long>(report.tracker.matches.attempted.size());
+    std::vector<Submap> closed = report.closed ? builder.take_closed() : std::vector<Submap>{};
+    ft.submap = submap_of_frame(f, closed, builder.current_submap_id());
+    if (!closed.empty()) {
+      const auto g0 = Clock::now();
+      sink.store(std::move(closed));
+      ft.global_ms = std::chrono::duration<double, std::milli>(Clock::now() - g0).count();
+    }
+    ft.ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    r.frame_times.push_back(ft);
     progress.update(f + 1, "submap " + std::to_string(builder.current_submap_id()));
   }
   return r;
@@ -288,6 +300,25 @@ void finish_summary(const std::string& out, const FrameLoop& run, size_t submaps
   std::printf("\n");
 }
 
+// summary.json's submap_consistency and its plot: every record in OUT/submaps (a resumed run's
+// included) against the ground truth, with the dataset's landmarks when it has them.
+void add_submap_consistency(const std::string& out, const RunInputs& in, nlohmann::json* summary) {
+  std::vector<Submap> records;
+  for (const std::string& f : list_submap_files(out + "/submaps")) records.push_back(read_submap(f));
+  std::map<long, Eigen::Vector3d> points_world;
+  for (const Landmark& l : in.data.landmarks) points_world[l.id] = l.position;
+  const nlohmann::json c = submap_consistency_json(records, in.gt, points_world);
+  (*summary)["submap_consistency"] = c;
+  long inside = 0, compared = 0;
+  for (const nlohmann::json& x : c) {
+    inside += x["inside"].get<bool>();
+    compared += x["dof"].get<long>() > 0;
+  }
+  (*summary)["submap_consistency_inside"] = {
+      {"inside", inside}, {"of", compared}, {"no_information", static_cast<long>(c.size()) - compared}};
+  if (!c.empty()) write_submap_consistency_plot(out + "/submap_consistency.png", c);
+}
+
 // Everything written once the global layer has finished. The joining problem
 // (global/mapper/submap_joiner.hpp) was solved after accepted loops and once at the end; a
 // failed solve is an event (counted, logged) and the pose graph's answer is used. The joined
@@ -313,7 +344,8 @@ void write_run_outputs(const RunOptions& o, const RunInputs& in, const WorldStar
   s["loops_closed"] = st.loops_closed;
   s["loop_candidates_rejected"] = st.loop_candidates_rejected;
   s["loop_edges"] = loops.edges;
-  add_frame_times(run.frame_ms, summary);
+  add_frame_times(frame_ms(run.frame_times), summary);
+  write_frame_times_csv(o.out_dir + "/frame_times.csv", run.frame_times);
   add_layer_counters(o, in.cfg, run, builder, st, summary);
   s["joining"] = joining_json(worker.joiner().stats(), joined, tr.use_joined);
   if (!in.gt.empty() && run.frames > 0) {
@@ -322,7 +354,8 @@ void write_run_outputs(const RunOptions& o, const RunInputs& in, const WorldStar
     add_trajectory_errors(in.gt, t_end, tr, summary);
   }
   write_plots(o.out_dir, tr.estimate.empty() ? Trajectory() : in.gt, tr.estimate, tr.open_loop, base_positions,
-              loops.segments, run.frame_ms);
+              loops.segments, frame_ms(run.frame_times));
+  if (!in.gt.empty()) add_submap_consistency(o.out_dir, in, summary);
   finish_summary(o.out_dir, run, submaps.frames.size(), st.loops_closed, t_start, summary);
 }
 

@@ -66,7 +66,7 @@ nlohmann::json video_loop_json(const VideoLoopResult& v) {
 VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& camera, SubmapBuilder& builder,
                                  const VideoFrontEndOptions& options, const MapManagementOptions& map_options,
                                  long max_frames, const std::function<void(std::vector<Submap>)>& store,
-                                 ProgressBar& progress, std::vector<double>* frame_ms, const VideoViewOptions& view) {
+                                 ProgressBar& progress, std::vector<FrameTime>* frame_times, const VideoViewOptions& view) {
   using Clock = std::chrono::steady_clock;
   VideoLoopResult out;
   std::unique_ptr<AnnotatedVideoFile> annotated;
@@ -87,19 +87,24 @@ VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& came
   VideoFrontEnd front(camera, front_options, map_options);
   FramePrefetcher frames(*in.source, max_frames);
   std::vector<bool> tracked;
+  double global_ms = 0;  // the store's time in this frame: the global layer, when it runs inline
   const auto keep = [&](std::vector<Submap> closed) {
+    const auto g0 = Clock::now();
     // The frames of a submap that ended as lost do not count as tracked.
     for (const Submap& s : closed)
       if (s.closed_by_lost_track)
         for (long f = std::max(0L, s.first_frame); f <= s.last_frame && f < static_cast<long>(tracked.size()); ++f)
           tracked[static_cast<size_t>(f)] = false;
     if (!closed.empty()) store(std::move(closed));
+    global_ms += std::chrono::duration<double, std::milli>(Clock::now() - g0).count();
   };
   Frame f;
   while (frames.next(&f)) {
     const auto t0 = Clock::now();
+    global_ms = 0;
     if (out.frames == 0) builder.start(f.index, f.timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), {});
     VideoFrameResult r = front.process(builder, f.index, f.timestamp_s, f.gray);
+    const long frame_submap = submap_of_frame(f.index, r.closed, builder.current_submap_id());
     tracked.push_back(r.report.tracker.tracked);
     out.frames_updated += r.report.tracker.tracked;
     out.gated_out += r.report.tracker.gated_out;
@@ -129,7 +134,14 @@ VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& came
     keep(std::move(r.closed));
     ++out.frames;
     out.last_timestamp_s = f.timestamp_s;
-    frame_ms->push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    FrameTime ft;
+    ft.frame = f.index;
+    ft.ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    ft.state_size = builder.state_dim();
+    ft.visible_features = static_cast<long>(r.report.tracker.matches.attempted.size());
+    ft.submap = frame_submap;
+    ft.global_ms = global_ms;
+    frame_times->push_back(ft);
     progress.update(out.frames, "submap " + std::to_string(builder.current_submap_id()));
   }
   builder.finish();

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/pipeline/frame_times.hpp"
 #include "apps/pipeline/progress_bar.hpp"
 #include "common/submap.hpp"
 #include "common/trajectory_io.hpp"
@@ -56,7 +57,7 @@ nlohmann::json video_loop_json(const VideoLoopResult& result);
 VideoLoopResult run_video_frames(VideoInput& input, const PinholeRadTanCamera& camera, SubmapBuilder& builder,
                                  const VideoFrontEndOptions& options, const MapManagementOptions& map_options,
                                  long max_frames, const std::function<void(std::vector<Submap>)>& store,
-                                 ProgressBar& progress, std::vector<double>* frame_ms,
+                                 ProgressBar& progress, std::vector<FrameTime>* frame_times,
                                  const VideoViewOptions& view = {});
 
 }  // namespace srslam

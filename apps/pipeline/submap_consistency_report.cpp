@@ -1,0 +1,80 @@
+#include "apps/pipeline/submap_consistency_report.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "apps/plots/gnuplot.hpp"
+#include "common/chi_squared.hpp"
+#include "common/so3.hpp"
+#include "global/joining/submap_consistency.hpp"
+
+namespace srslam {
+
+namespace {
+
+// The ground-truth pose nearest to t (gt sorted by time), false when none is within max_dt_s.
+bool truth_at(const Trajectory& gt, double t, double max_dt_s, SE3* T_W_C) {
+  const auto it = std::lower_bound(gt.begin(), gt.end(), t,
+                                   [](const StampedPose& p, double x) { return p.timestamp_s < x; });
+  const StampedPose* best = nullptr;
+  if (it != gt.end()) best = &*it;
+  if (it != gt.begin() && (!best || t - std::prev(it)->timestamp_s < best->timestamp_s - t)) best = &*std::prev(it);
+  if (!best || std::abs(best->timestamp_s - t) > max_dt_s) return false;
+  *T_W_C = SE3(SO3(best->orientation.normalized().toRotationMatrix()), best->position);
+  return true;
+}
+
+}  // namespace
+
+nlohmann::json submap_consistency_json(const std::vector<Submap>& submaps, const Trajectory& gt,
+                                       const std::map<long, Eigen::Vector3d>& points_world, double max_dt_s) {
+  nlohmann::json out = nlohmann::json::array();
+  std::map<long, double> last_time;  // each submap's last frame time: the next one's base
+  for (const Submap& s : submaps)
+    if (!s.frame_timestamps_s.empty()) last_time[s.id] = s.frame_timestamps_s.back();
+  for (const Submap& s : submaps) {
+    if (s.frame_timestamps_s.empty()) continue;
+    // The base is the camera at the previous submap's last frame (the hand-off), or at this
+    // one's first frame when it started afresh.
+    const auto prev = last_time.find(s.previous_id);
+    const double t_base = s.previous_id >= 0 && prev != last_time.end() ? prev->second : s.frame_timestamps_s.front();
+    SE3 T_W_B, T_W_C;
+    if (!truth_at(gt, t_base, max_dt_s, &T_W_B) || !truth_at(gt, s.frame_timestamps_s.back(), max_dt_s, &T_W_C))
+      continue;
+    SubmapConsistency c;
+    if (!submap_consistency(s, T_W_B, T_W_C, points_world.empty() ? nullptr : &points_world, &c)) {
+      // Nothing to compare: the export holds no information on what is checked (an empty or
+      // lost record, or an end pose that only the velocities tied to the base).
+      out.push_back({{"submap", s.id}, {"chi2", 0.0}, {"dof", 0}, {"inside", false}, {"no_information", true}});
+      continue;
+    }
+    out.push_back({{"submap", c.submap},
+                   {"chi2", c.chi2},
+                   {"dof", c.dof},
+                   {"inside", c.inside},
+                   {"scale", c.scale},
+                   {"with_features", c.with_features}});
+  }
+  return out;
+}
+
+void write_submap_consistency_plot(const std::string& path, const nlohmann::json& consistency) {
+  PlotSeries ratio{"chi2 / dof", {}, "points pt 7"}, lo{"95 % bounds / dof", {}, "lines dt 2"},
+      hi{"", {}, "lines dt 2"};
+  for (const nlohmann::json& c : consistency) {
+    const double x = c["submap"].get<double>(), dof = c["dof"].get<double>();
+    if (!(dof > 0)) continue;
+    ratio.points.emplace_back(x, c["chi2"].get<double>() / dof);
+    lo.points.emplace_back(x, chi_squared_quantile(0.025, dof) / dof);
+    hi.points.emplace_back(x, chi_squared_quantile(0.975, dof) / dof);
+  }
+  PlotOptions po;
+  po.title = "Submap exports against the truth";
+  po.x_label = "submap";
+  po.y_label = "chi2 / dof";
+  po.log_y = true;
+  po.horizontal_lines_y = {1.0};
+  write_plot_png(path, {ratio, lo, hi}, po);
+}
+
+}  // namespace srslam
