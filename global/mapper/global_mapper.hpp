@@ -1,6 +1,6 @@
 #pragma once
-// The global layer's state machine, fed one closed Submap at a time (ARCHITECTURE.md, "One
-// frame, one submap, one loop"): an odometry edge from each submap's base to the next base,
+// The global layer's state machine, fed one closed Submap at a time (docs/architecture.md): an
+// odometry edge from each submap's base to the next base,
 // loop candidates from shared landmark ids, Sim(3) RANSAC to verify them, and the Sim(3) pose
 // graph solved at every submap (the cheap part of the schedule).
 //
