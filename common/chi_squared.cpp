@@ -1,11 +1,21 @@
 #include "common/chi_squared.hpp"
 
+#include <math.h>  // lgamma_r
+
 #include <cmath>
 #include <limits>
 
 namespace srslam {
 
 namespace {
+
+// ln Γ(a). std::lgamma also writes the global signgam, a data race when the tracker and the
+// global layer's χ² gate ask at the same time (ThreadSanitizer found it); lgamma_r gives the
+// same value and keeps the sign to itself.
+double log_gamma(double a) {
+  int sign = 0;
+  return lgamma_r(a, &sign);
+}
 
 // P(a, x) by its power series, which converges quickly for x < a + 1 ...
 double lower_gamma_series(double a, double x) {
@@ -15,7 +25,7 @@ double lower_gamma_series(double a, double x) {
     sum += term;
     if (std::abs(term) < std::abs(sum) * 1e-16) break;
   }
-  return sum * std::exp(-x + a * std::log(x) - std::lgamma(a));
+  return sum * std::exp(-x + a * std::log(x) - log_gamma(a));
 }
 
 // ... and Q(a, x) = 1 − P(a, x) by Legendre's continued fraction (modified Lentz) otherwise,
@@ -35,7 +45,7 @@ double upper_gamma_fraction(double a, double x) {
     h *= step;
     if (std::abs(step - 1.0) < 1e-16) break;
   }
-  return std::exp(-x + a * std::log(x) - std::lgamma(a)) * h;
+  return std::exp(-x + a * std::log(x) - log_gamma(a)) * h;
 }
 
 }  // namespace

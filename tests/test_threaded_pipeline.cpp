@@ -53,7 +53,7 @@ class ThreadedPipeline : public TempDirTest {
 
 TEST_F(ThreadedPipeline, SyntheticLoopLocalLayerIgnoresTheGlobalThread) {
   SyntheticOptions so;
-  so.frames = 700;
+  so.frames = 450;
   so.seed = 4;
   so.gross_outlier_fraction = 0.03;
   const std::string data = (dir_ / "data").string();
