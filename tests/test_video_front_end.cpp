@@ -81,16 +81,19 @@ TEST(VideoFrontEnd, TracksTheFirstFramesOfLabWall) {
   PipelineConfig cfg = video_pipeline_defaults();
   SubmapBuilder builder(camera, cfg.local);
   ProgressBar progress(0, false);
-  std::vector<double> frame_ms;
+  std::vector<FrameTime> frame_times;
   std::vector<Submap> submaps;
   const VideoLoopResult r = run_video_frames(
       in, camera, builder, cfg.video, cfg.local.tracker.map, 150,
       [&](std::vector<Submap> c) {
         for (Submap& s : c) submaps.push_back(std::move(s));
       },
-      progress, &frame_ms);
+      progress, &frame_times);
   EXPECT_EQ(r.frames, 150);
-  EXPECT_EQ(frame_ms.size(), 150u);
+  ASSERT_EQ(frame_times.size(), 150u);
+  EXPECT_EQ(frame_times.front().frame, 0);
+  EXPECT_EQ(frame_times.back().frame, 149);
+  EXPECT_GT(frame_times.back().state_size, 12);
   EXPECT_FALSE(r.truncated);
   EXPECT_GE(r.frames_tracked, 140);
   EXPECT_GT(r.totals.found, 0);
