@@ -5,8 +5,13 @@
 
 namespace srslam {
 
-GlobalWorker::GlobalWorker(const GlobalMapperOptions& options, const JoiningOptions& joining, bool inline_mode)
-    : mapper_(options), joiner_(joining), joining_enabled_(joining.solver.max_iterations != 0), inline_(inline_mode) {
+GlobalWorker::GlobalWorker(const GlobalMapperOptions& options, const JoiningOptions& joining, bool join_after_loops,
+                           bool inline_mode)
+    : mapper_(options),
+      joiner_(joining),
+      joining_enabled_(joining.solver.max_iterations != 0),
+      join_after_loops_(join_after_loops),
+      inline_(inline_mode) {
   if (!inline_) thread_ = std::thread([this] { loop(); });
 }
 
@@ -44,7 +49,7 @@ void GlobalWorker::process(Submap submap, bool more_queued) {
     std::lock_guard<std::mutex> lock(mutex_);
     updates_.push_back(std::move(u));
   }
-  join_due_ = joining_enabled_ && (join_due_ || loop_accepted);
+  join_due_ = joining_enabled_ && join_after_loops_ && (join_due_ || loop_accepted);
   if (join_due_ && !more_queued) join_now();
 }
 

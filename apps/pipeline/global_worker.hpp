@@ -4,7 +4,10 @@
 // deterministic mode the same calls are made inline, in the same order, at each submap close.
 //
 // Schedule: the mapper solves the Sim(3) pose graph at every submap; the joining problem is
-// solved after an update that accepted a loop, and once more when the run ends. On the thread,
+// solved when the run ends and, with join_after_loops, after every update that accepted a loop.
+// Nothing reads a join but the outputs, and each join starts from the pose graph's answer, so
+// the joins after loops change no output: they cost the global layer work that grows with the
+// map (a join re-solves every submap), and are off by default. On the thread,
 // a join that is due while more submaps are already queued waits until the queue is drained
 // (it would be stale at once, and the layer must not fall behind the tracker); inline, it runs
 // at once, so deterministic runs make the same solves in the same order.
@@ -21,7 +24,8 @@ namespace srslam {
 
 class GlobalWorker {
  public:
-  GlobalWorker(const GlobalMapperOptions& options, const JoiningOptions& joining, bool inline_mode);
+  GlobalWorker(const GlobalMapperOptions& options, const JoiningOptions& joining, bool join_after_loops,
+               bool inline_mode);
   ~GlobalWorker();
   GlobalWorker(const GlobalWorker&) = delete;
   GlobalWorker& operator=(const GlobalWorker&) = delete;
@@ -43,6 +47,7 @@ class GlobalWorker {
   GlobalMapper mapper_;
   SubmapJoiner joiner_;
   bool joining_enabled_;  // joining.max_iterations 0 turns the joining off
+  bool join_after_loops_;
   bool inline_;
   bool join_due_ = false;
   bool finished_ = false;

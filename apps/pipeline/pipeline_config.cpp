@@ -232,6 +232,9 @@ std::vector<Setting> global_layer_settings() {
               "true: odometry edges weighted by the filter's end-pose marginal; false: by the export's"),
       setting("joining.max_iterations", "joining_max_iterations", SRSLAM_FIELD(joining.solver.max_iterations),
               "Levenberg-Marquardt iterations of the joining problem; 0: not run"),
+      setting("joining.after_loops", "", SRSLAM_FIELD(join_after_loops),
+              "true: the joining problem is also solved after every update that accepts a loop; false: once, at "
+              "the end (the outputs read only the final join, which starts from the pose graph either way)"),
       setting("joining.handoff_log_scale_sigma", "joining_handoff_log_scale_sigma",
               SRSLAM_FIELD(joining.handoff_log_scale_sigma),
               "sigma of the hand-off's relative log scale (unitless); <= 0: the relative scale left free"),

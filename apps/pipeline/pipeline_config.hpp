@@ -20,7 +20,8 @@ struct PipelineConfig {
   SubmapBuilderOptions local;
   GlobalMapperOptions global;
   VideoFrontEndOptions video;  // video and image-sequence inputs only
-  JoiningOptions joining;  // the joining problem after accepted loops and at the end
+  JoiningOptions joining;  // the joining problem, solved at the end (and after accepted loops, join_after_loops)
+  bool join_after_loops = false;
   RunFaultOptions faults;  // test hooks (RunOptions::faults), never from the file
   bool outputs_from_joining = false;  // trajectory.txt and map.ply from the final join, not the pose graph
 };

@@ -197,6 +197,7 @@ nlohmann::json joining_json(const SubmapJoinerStats& stats, const JoinedMap& joi
                       {"failures", stats.failures},
                       {"ms_total", stats.total_ms},
                       {"ms_max", stats.max_ms},
+                      {"join_ms", stats.join_ms},
                       {"status", stats.runs > 0 ? to_string(jr.status) : "not run"},
                       {"used_for_outputs", used_for_outputs},
                       {"initial_cost", jr.initial_cost},

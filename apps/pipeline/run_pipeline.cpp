@@ -371,7 +371,7 @@ int run_slam_outputs(const RunOptions& o, bool* summary_written) {
   const WorldStart ws = world_start(in.data);
 
   SubmapBuilder builder(camera, in.cfg.local);
-  GlobalWorker worker(in.cfg.global, in.cfg.joining, o.deterministic);
+  GlobalWorker worker(in.cfg.global, in.cfg.joining, in.cfg.join_after_loops, o.deterministic);
   SubmapSink sink(o.out_dir + "/submaps", &worker);
   const long first_frame = o.resume ? resume_from_disk(o.out_dir + "/submaps", &builder, &sink, &summary) : 0;
   ProgressBar progress(frames, o.progress && stderr_is_terminal());

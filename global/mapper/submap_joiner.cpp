@@ -149,6 +149,7 @@ const JoinedMap& SubmapJoiner::join(const GlobalMapper& mapper) {
   if (!joined.usable) ++stats_.failures;
   stats_.total_ms += joined.solve.solve_time_ms;
   stats_.max_ms = std::max(stats_.max_ms, joined.solve.solve_time_ms);
+  stats_.join_ms.push_back(joined.solve.solve_time_ms);
   last_ = std::move(joined);
   return last_;
 }

@@ -57,6 +57,7 @@ struct SubmapJoinerStats {
   long runs = 0;
   long failures = 0;   // solves that were not usable (the pose graph's answer stood)
   double total_ms = 0.0, max_ms = 0.0;
+  std::vector<double> join_ms;  // each solve's time, in order: whether a join's cost grows with the run
 };
 
 class SubmapJoiner {
