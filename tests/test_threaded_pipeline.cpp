@@ -33,16 +33,19 @@ class ThreadedPipeline : public TempDirTest {
   nlohmann::json run(const std::string& input, const std::string& name, bool deterministic) {
     RunOptions o;
     o.input_dir = input;
+    o.config_path = config_;
     o.out_dir = (dir_ / name).string();
     o.deterministic = deterministic;
     o.progress = false;
     EXPECT_EQ(run_slam(o), 0);
     return nlohmann::json::parse(slurp(dir_ / name / "summary.json"));
   }
+  std::string config_;  // optional settings file for both runs
   void expect_same_local_layer(const std::string& input) {
     const nlohmann::json threaded = run(input, "threaded", false);
     const nlohmann::json inline_run = run(input, "inline", true);
     EXPECT_TRUE(threaded["completed"].get<bool>());
+    EXPECT_GE(threaded["submaps"].get<long>(), 2);
     EXPECT_EQ(threaded["submaps"], inline_run["submaps"]);
     const std::string open = slurp(dir_ / "threaded" / "trajectory_open_loop.txt");
     EXPECT_FALSE(open.empty());
@@ -63,11 +66,14 @@ TEST_F(ThreadedPipeline, SyntheticLoopLocalLayerIgnoresTheGlobalThread) {
 
 TEST_F(ThreadedPipeline, RenderedVideoLocalLayerIgnoresDecodeAndGlobalThreads) {
   RenderDatasetOptions r;
-  r.frames = 240;
+  r.frames = 150;
   r.seed = 2;
   r.procedural_textures_only = true;
   const std::string data = (dir_ / "room").string();
-  ASSERT_EQ(write_rendered_dataset(data, r).frames, 240);
+  ASSERT_EQ(write_rendered_dataset(data, r).frames, 150);
+  // Small submaps, so that the worker gets submaps while frames are still being decoded.
+  config_ = (dir_ / "small_submaps.yaml").string();
+  std::ofstream(config_) << "%YAML:1.0\n---\nsubmap:\n  max_features: 30\n";
   expect_same_local_layer(data);
 }
 
