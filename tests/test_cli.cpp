@@ -26,13 +26,6 @@ struct RunResult {
   std::string out, err;
 };
 
-std::string slurp(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 // "one line": non-empty, ends in a newline and holds no other.
 ::testing::AssertionResult is_one_line(const std::string& text) {
   if (text.empty()) return ::testing::AssertionFailure() << "stderr is empty";
@@ -61,8 +54,8 @@ class Cli : public TempDirTest {
     r.exited = WIFEXITED(status);
     r.code = r.exited ? WEXITSTATUS(status) : -1;
     if (WIFSIGNALED(status)) ADD_FAILURE() << "srslam killed by signal " << WTERMSIG(status);
-    r.out = slurp(out_path);
-    r.err = slurp(err_path);
+    r.out = file_bytes(out_path);
+    r.err = file_bytes(err_path);
     return r;
   }
 
@@ -214,7 +207,7 @@ TEST_F(Cli, PrintedConfigGivesTheSameRun) {
     const bool estimate = name == "map.ply" || name.rfind("submaps/", 0) == 0 ||
                           (name.rfind("trajectory", 0) == 0 && fs::path(name).extension() == ".txt");
     if (!e.is_regular_file() || !estimate) continue;
-    EXPECT_EQ(slurp(e.path()), slurp(fs::path(path("configured")) / name)) << name;
+    EXPECT_EQ(file_bytes(e.path()), file_bytes(fs::path(path("configured")) / name)) << name;
     ++compared;
   }
   EXPECT_GE(compared, 4);
@@ -250,7 +243,7 @@ TEST_F(Cli, FaultHooksAreHiddenOptions) {
   const RunResult r = run({"run", "--input", d, "--out", path("out"), "--deterministic", "--inject-update-failure-every",
                            "7", "--inject-nan-observations", "0.05"});
   ASSERT_EQ(r.code, 0) << r.err;
-  const nlohmann::json s = nlohmann::json::parse(slurp(path("out") + "/summary.json"));
+  const nlohmann::json s = nlohmann::json::parse(file_bytes(path("out") + "/summary.json"));
   EXPECT_EQ(s["faults_injected"]["update_failure_every"].get<long>(), 7);
   EXPECT_GT(s["faults_injected"]["nan_observations"].get<long>(), 0);
   EXPECT_GT(s["numerical_recoveries"].get<long>(), 0);
@@ -265,7 +258,7 @@ TEST_F(Cli, RunWritesEveryOutputAndACompleteSummary) {
   for (const char* f : {"trajectory.txt", "trajectory_open_loop.txt", "map.ply", "summary.json", "trajectory_top.png",
                         "frame_time.png", "submaps/submap_000000.bin"})
     EXPECT_TRUE(std::filesystem::exists(path("out") + "/" + f)) << f;
-  EXPECT_NE(slurp(path("out") + "/summary.json").find("\"completed\": true"), std::string::npos);
+  EXPECT_NE(file_bytes(path("out") + "/summary.json").find("\"completed\": true"), std::string::npos);
 }
 
 TEST_F(Cli, SimulateThenEvalAgainstItself) {
@@ -279,7 +272,7 @@ TEST_F(Cli, SimulateThenEvalAgainstItself) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(r.err, "");
   nlohmann::json j;
-  ASSERT_NO_THROW(j = nlohmann::json::parse(slurp(json_path))) << slurp(json_path);
+  ASSERT_NO_THROW(j = nlohmann::json::parse(file_bytes(json_path))) << file_bytes(json_path);
   for (const char* key : {"ate_rmse", "ate_mean", "ate_median", "ate_max", "ate_percent_of_path", "path_length",
                           "scale", "rpe_trans_rmse", "rpe_rot_deg_rmse", "matched_poses"}) {
     ASSERT_TRUE(j.contains(key)) << key << " missing from " << j.dump();
@@ -302,9 +295,9 @@ TEST_F(Cli, SimulateIsDeterministic) {
   ASSERT_EQ(names_a, names_b);
   ASSERT_GE(names_a.size(), 4u);
   for (const std::string& name : names_a) {
-    const std::string content = slurp(a + "/" + name);
+    const std::string content = file_bytes(a + "/" + name);
     EXPECT_FALSE(content.empty()) << name;
-    EXPECT_TRUE(content == slurp(b + "/" + name)) << name << " differs between two runs with the same seed";
+    EXPECT_TRUE(content == file_bytes(b + "/" + name)) << name << " differs between two runs with the same seed";
   }
 }
 

@@ -19,13 +19,6 @@
 namespace srslam {
 namespace {
 
-std::string slurp(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 struct Case {
   std::string scenario;
   uint64_t seed;
@@ -50,7 +43,7 @@ class RunRegression : public TempDirTest, public ::testing::WithParamInterface<C
     o.deterministic = deterministic;
     o.progress = false;
     EXPECT_EQ(run_slam(o), 0);
-    return nlohmann::json::parse(slurp(dir_ / name / "summary.json"));
+    return nlohmann::json::parse(file_bytes(dir_ / name / "summary.json"));
   }
 
   // The ground-truth pose of a submap's base: the camera at the frame before its first (the
@@ -105,11 +98,11 @@ TEST_P(RunRegression, DeterministicRunsAreByteIdentical) {
   simulate_and_run("one");
   simulate_and_run("two");
   for (const char* f : {"trajectory.txt", "trajectory_open_loop.txt", "map.ply"})
-    EXPECT_EQ(slurp(dir_ / "one" / f), slurp(dir_ / "two" / f)) << f;
+    EXPECT_EQ(file_bytes(dir_ / "one" / f), file_bytes(dir_ / "two" / f)) << f;
   const auto a = list_submap_files((dir_ / "one" / "submaps").string());
   const auto b = list_submap_files((dir_ / "two" / "submaps").string());
   ASSERT_EQ(a.size(), b.size());
-  for (size_t k = 0; k < a.size(); ++k) EXPECT_EQ(slurp(a[k]), slurp(b[k])) << a[k];
+  for (size_t k = 0; k < a.size(); ++k) EXPECT_EQ(file_bytes(a[k]), file_bytes(b[k])) << a[k];
 }
 
 INSTANTIATE_TEST_SUITE_P(Loops, RunRegression,

@@ -24,13 +24,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string slurp(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 size_t submap_count(const fs::path& out) {
   std::error_code ec;
   if (!fs::is_directory(out / "submaps", ec)) return 0;
@@ -53,8 +46,8 @@ TEST_F(RunResume, KilledRunsResumeToTheSameTrajectory) {
   so.seed = 3;
   write_dataset(path("data"), simulate_scenario("loop", so));
   ASSERT_EQ(run_to_end({"run", "--input", path("data"), "--out", path("whole"), "--deterministic"}, "whole"), 0)
-      << slurp(path("whole.err"));
-  const std::string expected = slurp(path("whole/trajectory.txt"));
+      << file_bytes(path("whole.err"));
+  const std::string expected = file_bytes(path("whole/trajectory.txt"));
   const size_t submaps = submap_count(path("whole"));
   ASSERT_GE(submaps, 4u);
 
@@ -87,19 +80,19 @@ TEST_F(RunResume, KilledRunsResumeToTheSameTrajectory) {
     if (fs::is_directory(out + "/submaps"))
       for (const std::string& f : list_submap_files(out + "/submaps")) {
         EXPECT_NO_THROW(read_submap(f)) << f;
-        left[f] = slurp(f);
+        left[f] = file_bytes(f);
       }
     if (!fs::exists(out + "/run.json")) continue;  // it died before writing anything: nothing to resume
     // Killed before the last submap closed, so nothing may claim the run complete.
     if (WIFSIGNALED(status) && fs::exists(out + "/summary.json"))
-      EXPECT_EQ(slurp(out + "/summary.json").find("\"completed\": true"), std::string::npos);
+      EXPECT_EQ(file_bytes(out + "/summary.json").find("\"completed\": true"), std::string::npos);
 
     ASSERT_EQ(run_to_end({"run", "--resume", out}, "resume" + std::to_string(i)), 0)
-        << slurp(path("resume" + std::to_string(i) + ".err"));
-    EXPECT_TRUE(slurp(out + "/trajectory.txt") == expected) << "the resumed trajectory differs";
+        << file_bytes(path("resume" + std::to_string(i) + ".err"));
+    EXPECT_TRUE(file_bytes(out + "/trajectory.txt") == expected) << "the resumed trajectory differs";
     EXPECT_EQ(submap_count(out), submaps);
-    for (const auto& [f, bytes] : left) EXPECT_TRUE(slurp(f) == bytes) << f << " was changed by the resume";
-    EXPECT_NE(slurp(out + "/summary.json").find("\"completed\": true"), std::string::npos);
+    for (const auto& [f, bytes] : left) EXPECT_TRUE(file_bytes(f) == bytes) << f << " was changed by the resume";
+    EXPECT_NE(file_bytes(out + "/summary.json").find("\"completed\": true"), std::string::npos);
   }
   // The kills must have hit running processes, or the test proved nothing.
   EXPECT_GE(killed_mid_run, 3);
@@ -108,10 +101,10 @@ TEST_F(RunResume, KilledRunsResumeToTheSameTrajectory) {
 TEST_F(RunResume, ResumeNeedsARunFolder) {
   fs::create_directories(path("empty"));
   ASSERT_NE(run_to_end({"run", "--resume", path("empty")}, "empty"), 0);
-  const std::string err = slurp(path("empty.err"));
+  const std::string err = file_bytes(path("empty.err"));
   EXPECT_NE(err.find(path("empty") + "/run.json"), std::string::npos) << err;
   ASSERT_NE(run_to_end({"run", "--resume", path("empty"), "--input", path("x")}, "both"), 0);
-  EXPECT_NE(slurp(path("both.err")).find("--resume"), std::string::npos);
+  EXPECT_NE(file_bytes(path("both.err")).find("--resume"), std::string::npos);
 }
 
 }  // namespace

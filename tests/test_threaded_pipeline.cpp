@@ -21,13 +21,6 @@
 namespace srslam {
 namespace {
 
-std::string slurp(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 class ThreadedPipeline : public TempDirTest {
  protected:
   nlohmann::json run(const std::string& input, const std::string& name, bool deterministic) {
@@ -38,7 +31,7 @@ class ThreadedPipeline : public TempDirTest {
     o.deterministic = deterministic;
     o.progress = false;
     EXPECT_EQ(run_slam(o), 0);
-    return nlohmann::json::parse(slurp(dir_ / name / "summary.json"));
+    return nlohmann::json::parse(file_bytes(dir_ / name / "summary.json"));
   }
   std::string config_;  // optional settings file for both runs
   void expect_same_local_layer(const std::string& input) {
@@ -47,9 +40,9 @@ class ThreadedPipeline : public TempDirTest {
     EXPECT_TRUE(threaded["completed"].get<bool>());
     EXPECT_GE(threaded["submaps"].get<long>(), 2);
     EXPECT_EQ(threaded["submaps"], inline_run["submaps"]);
-    const std::string open = slurp(dir_ / "threaded" / "trajectory_open_loop.txt");
+    const std::string open = file_bytes(dir_ / "threaded" / "trajectory_open_loop.txt");
     EXPECT_FALSE(open.empty());
-    EXPECT_EQ(open, slurp(dir_ / "inline" / "trajectory_open_loop.txt"));
+    EXPECT_EQ(open, file_bytes(dir_ / "inline" / "trajectory_open_loop.txt"));
     EXPECT_LT(threaded["ate"]["ate_percent_of_path"].get<double>(), 1.0);
   }
 };

@@ -7,11 +7,19 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iterator>
 #include <string>
 
 #include "common/error.hpp"
 
 namespace srslam {
+
+// The whole file, byte for byte ("" when it cannot be read).
+inline std::string file_bytes(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return bytes;
+}
 
 // What the call threw as InputError; a marker string when it threw nothing.
 inline std::string input_error_of(const std::function<void()>& call) {
