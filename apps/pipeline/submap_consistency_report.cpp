@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
+#include <optional>
 
 #include "apps/plots/gnuplot.hpp"
 #include "common/chi_squared.hpp"
@@ -13,15 +15,30 @@ namespace srslam {
 namespace {
 
 // The ground-truth pose nearest to t (gt sorted by time), false when none is within max_dt_s.
-bool truth_at(const Trajectory& gt, double t, double max_dt_s, SE3* T_W_C) {
+bool truth_index(const Trajectory& gt, double t, double max_dt_s, size_t* k) {
+  if (gt.empty()) return false;
   const auto it = std::lower_bound(gt.begin(), gt.end(), t,
                                    [](const StampedPose& p, double x) { return p.timestamp_s < x; });
-  const StampedPose* best = nullptr;
-  if (it != gt.end()) best = &*it;
-  if (it != gt.begin() && (!best || t - std::prev(it)->timestamp_s < best->timestamp_s - t)) best = &*std::prev(it);
-  if (!best || std::abs(best->timestamp_s - t) > max_dt_s) return false;
-  *T_W_C = SE3(SO3(best->orientation.normalized().toRotationMatrix()), best->position);
+  auto best = it;
+  if (it == gt.end() || (it != gt.begin() && t - std::prev(it)->timestamp_s < it->timestamp_s - t)) best = std::prev(it);
+  if (std::abs(best->timestamp_s - t) > max_dt_s) return false;
+  *k = static_cast<size_t>(best - gt.begin());
   return true;
+}
+
+SE3 pose_of(const StampedPose& p) { return SE3(SO3(p.orientation.normalized().toRotationMatrix()), p.position); }
+
+// The camera's velocities in its own frame at gt[k], [v (m/s) | ω (rad/s)], by central
+// differences: the motion model moves the camera by R·v·dt and turns it by Exp(ω·dt).
+std::optional<Eigen::Matrix<double, 6, 1>> velocity_at(const Trajectory& gt, size_t k) {
+  if (k == 0 || k + 1 >= gt.size()) return std::nullopt;
+  const SE3 a = pose_of(gt[k - 1]), c = pose_of(gt[k]), b = pose_of(gt[k + 1]);
+  const double dt = gt[k + 1].timestamp_s - gt[k - 1].timestamp_s;
+  if (!(dt > 0)) return std::nullopt;
+  Eigen::Matrix<double, 6, 1> v;
+  v.head<3>() = c.rotation().matrix().transpose() * (b.translation() - a.translation()) / dt;
+  v.tail<3>() = SO3(a.rotation().matrix().transpose() * b.rotation().matrix()).log() / dt;
+  return v;
 }
 
 }  // namespace
@@ -38,11 +55,17 @@ nlohmann::json submap_consistency_json(const std::vector<Submap>& submaps, const
     // one's first frame when it started afresh.
     const auto prev = last_time.find(s.previous_id);
     const double t_base = s.previous_id >= 0 && prev != last_time.end() ? prev->second : s.frame_timestamps_s.front();
-    SE3 T_W_B, T_W_C;
-    if (!truth_at(gt, t_base, max_dt_s, &T_W_B) || !truth_at(gt, s.frame_timestamps_s.back(), max_dt_s, &T_W_C))
+    size_t kb = 0, ke = 0;
+    if (!truth_index(gt, t_base, max_dt_s, &kb) || !truth_index(gt, s.frame_timestamps_s.back(), max_dt_s, &ke))
       continue;
+    SubmapTruth truth;
+    truth.T_W_B = pose_of(gt[kb]);
+    truth.T_W_C_end = pose_of(gt[ke]);
+    if (!points_world.empty()) truth.points_world = &points_world;
+    truth.end_velocity = velocity_at(gt, ke);
+    truth.start_velocity = velocity_at(gt, kb);
     SubmapConsistency c;
-    if (!submap_consistency(s, T_W_B, T_W_C, points_world.empty() ? nullptr : &points_world, &c)) {
+    if (!submap_consistency(s, truth, &c)) {
       // Nothing to compare: the export holds no information on what is checked (an empty or
       // lost record, or an end pose that only the velocities tied to the base).
       out.push_back({{"submap", s.id}, {"chi2", 0.0}, {"dof", 0}, {"inside", false}, {"no_information", true}});

@@ -2,7 +2,8 @@
 // summary.json's submap_consistency and OUT/submap_consistency.png: every closed submap's
 // export checked against the truth in its own base (global/joining/submap_consistency.hpp),
 // with the landmarks where the dataset knows them (synthetic observations) and on the end pose
-// alone where only the camera poses are known (rendered or real video with ground truth).
+// and the hand-off velocities alone where only the camera poses are known (rendered or real
+// video with ground truth); the velocities' truth is the ground-truth path's central difference.
 #include <map>
 #include <string>
 #include <vector>

@@ -4,9 +4,11 @@
 // frame the whitened residual |R·e + b|² must be χ²-distributed with one degree of freedom per
 // row, less the gauge. A monocular submap's likelihood leaves its scale free (the inherited prior
 // that fixed it is subtracted), so the truth is compared at the scale that fits best, and that
-// scale is one degree of freedom fewer. The velocities are marginalised: their truth is an
-// instantaneous derivative that synthetic and rendered datasets do not record.
+// scale is one degree of freedom fewer. The velocities enter when their truth is given (a
+// derivative of the ground-truth path); without features they are what ties the end pose to the
+// base, since this submap's own pixels start one frame after it.
 #include <map>
+#include <optional>
 
 #include <Eigen/Core>
 
@@ -24,11 +26,20 @@ struct SubmapConsistency {
   bool with_features = false;  // features compared (else the end pose alone)
 };
 
-// The truth of one submap: its base and end camera poses in the world (camera → world) and,
-// when known, the world positions of landmarks by id. With points, every exported feature must
-// have one; otherwise, or without points, only the end pose is compared (the features
-// marginalised). false when the record has no usable information.
-bool submap_consistency(const Submap& s, const SE3& T_W_B, const SE3& T_W_C_end,
-                        const std::map<long, Eigen::Vector3d>* points_world, SubmapConsistency* out);
+// The truth of one submap: its base and end camera poses in the world (camera → world); when
+// known, the world positions of landmarks by id, and the camera's velocities in its own frame
+// [v (m/s) | ω (rad/s)] at the close and at the start (the base), which the motion model
+// carries from one submap to the next.
+struct SubmapTruth {
+  SE3 T_W_B, T_W_C_end;
+  const std::map<long, Eigen::Vector3d>* points_world = nullptr;
+  std::optional<Eigen::Matrix<double, 6, 1>> end_velocity, start_velocity;
+};
+
+// With points, every exported feature must have one; otherwise only the end pose (and the
+// velocities) are compared, the features marginalised. A velocity the record exports is
+// compared when its truth is given, else marginalised. false when the record has no usable
+// information on what is compared.
+bool submap_consistency(const Submap& s, const SubmapTruth& truth, SubmapConsistency* out);
 
 }  // namespace srslam
