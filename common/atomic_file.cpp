@@ -16,7 +16,7 @@ namespace srslam {
 
 namespace {
 
-// Test-only hook (README, "Reliability"): SRSLAM_FAIL_WRITE_AFTER=N makes every atomic write
+// Test-only hook (docs/reliability.md): SRSLAM_FAIL_WRITE_AFTER=N makes every atomic write
 // after the first N of the process fail as a full disk would (ENOSPC), before anything of it
 // reaches the target. Unset or not a number: no effect.
 bool injected_write_failure() {

@@ -29,7 +29,7 @@ struct TrajectoryMetrics {
 TrajectoryMetrics evaluate_trajectory(const Trajectory& gt, const Trajectory& est,
                                       const TrajectoryMetricsOptions& options);
 
-// The keys documented in the README (ate_rmse, ..., matched_poses).
+// The keys documented for srslam eval (ate_rmse, ..., matched_poses).
 nlohmann::json metrics_to_json(const TrajectoryMetrics& m);
 
 }  // namespace srslam

@@ -1,6 +1,6 @@
 #pragma once
-// The on-disk synthetic dataset, in memory. The folder form is a contract (README,
-// "On-disk dataset format"): other tools write it too, so readers validate everything.
+// The on-disk synthetic dataset, in memory. The folder form is a contract (docs/architecture.md,
+// "Dataset of observations"): other tools write it too, so readers validate everything.
 #include <Eigen/Core>
 #include <string>
 #include <vector>

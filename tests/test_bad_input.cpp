@@ -2,7 +2,7 @@
 // executable as a user would meet it: a non-zero exit, exactly one line on stderr naming the
 // file, line or key, and, once a run has started, OUT/summary.json saying "completed": false
 // with the files written before still readable. The parser-level cases that the module tests
-// already hold are listed where they are (README, "Reliability"); here they are checked once
+// already hold are listed where they are (docs/reliability.md); here they are checked once
 // more at the level of the command, where the one-line rule and the exit code are decided.
 #include <cstdlib>
 #include <filesystem>

@@ -3,7 +3,7 @@
 // against the render's exact ground truth. Procedural textures, so the test does not depend on
 // ../shared. Asserted: ≥ 97 % of frames tracked, the return to the start closed as an
 // appearance loop, and ATE ≤ 1 % of the path with it. Not asserted, because it does not hold
-// (README, "Appearance loops on video"): that the closed loop beats the open loop's ATE.
+// (docs/findings.md): that the closed loop beats the open loop's ATE.
 #include <gtest/gtest.h>
 
 #include <fstream>

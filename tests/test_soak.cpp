@@ -40,7 +40,7 @@ TEST_F(Soak, HundredThousandFramesWithBoundedStateAndMemory) {
   ASSERT_GT(run_srslam({"simulate", "--scenario", "loop", "--frames", std::to_string(frames), "--seed", "11",
                         "--out", data}, "simulate"), 0);
   const double observations_mb = static_cast<double>(std::filesystem::file_size(data + "/observations.txt")) / 1e6;
-  // Without the joining problem: its cost grows with the whole map (README, "Submap joining"),
+  // Without the joining problem: its cost grows with the whole map (docs/results.md, "The global layer"),
   // so it is measured on its own; the soak is about the local layer and the pose graph.
   const std::string config = write_text("soak.yaml", "%YAML:1.0\njoining:\n  max_iterations: 0\n");
   const double rss_mb = run_srslam({"run", "--input", data, "--out", out, "--deterministic", "--config", config}, "run");
@@ -57,7 +57,7 @@ TEST_F(Soak, HundredThousandFramesWithBoundedStateAndMemory) {
   EXPECT_LE(s["max_state_size"].get<long>(), bound);
   // The dataset is read whole (frames, ground truth, ~5 M observations); 120 bytes per line of
   // observations.txt covers it and its index, and 300 MB the rest (the submaps' records, the
-  // global layer, libraries). Measured: see the printout and README.
+  // global layer, libraries). Measured: see the printout and docs/results.md.
   const double rss_bound_mb = 300 + 3.0 * observations_mb;
   EXPECT_LT(rss_mb, rss_bound_mb);
   std::printf("soak: %ld frames, %ld submaps, max state %ld (bound %ld), peak RSS %.0f MB (bound %.0f MB; "

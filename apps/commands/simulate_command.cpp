@@ -60,7 +60,7 @@ void add_simulate_command(CLI::App& app) {
   auto o = std::make_shared<SimulateCommandOptions>();
   auto render = std::make_shared<bool>(false);
   auto r = std::make_shared<RenderDatasetOptions>();
-  CLI::App* sub = app.add_subcommand("simulate", "Write a synthetic dataset (on-disk format of the README)");
+  CLI::App* sub = app.add_subcommand("simulate", "Write a synthetic dataset (on-disk format: docs/architecture.md)");
   sub->add_option("--scenario", o->scenario, "grid, tumble, loop or figure8")->required();
   sub->add_option("--frames", o->frames, "Number of frames (default: two laps for loops, 500 otherwise; --render: a lap and a sixth)");
   sub->add_option("--seed", o->seed, "Random seed (non-negative)")->capture_default_str()->check(CLI::NonNegativeNumber);

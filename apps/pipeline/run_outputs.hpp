@@ -1,5 +1,5 @@
 #pragma once
-// What `srslam run` makes of a finished run (README, "Outputs of srslam run"): the trajectories
+// What `srslam run` makes of a finished run (docs/architecture.md, "Outputs"): the trajectories
 // from the global layer's bases, the files written from them (trajectories, map, plots) and the
 // figures summary.json reports about them.
 #include <Eigen/Core>

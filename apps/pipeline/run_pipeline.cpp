@@ -200,7 +200,7 @@ FrameLoop run_video_input(const RunOptions& o, RunInputs& in, const PinholeRadTa
   r.tracked = v.frames_tracked;
   r.last_timestamp_s = v.last_timestamp_s;
   (*summary)["front_end"] = video_loop_json(v);
-  // A video cut short (README, "Reliability"): the run goes on with the frames that decode,
+  // A video cut short (docs/reliability.md): the run goes on with the frames that decode,
   // and says so on stderr and in the summary.
   (*summary)["truncated"] = v.truncated;
   if (v.truncated)
@@ -320,11 +320,10 @@ void add_submap_consistency(const std::string& out, const RunInputs& in, nlohman
 }
 
 // Everything written once the global layer has finished. The joining problem
-// (global/mapper/submap_joiner.hpp) was solved after accepted loops and once at the end; a
-// failed solve is an event (counted, logged) and the pose graph's answer is used. The joined
-// answer measures worse on the regression loops (README, "Submap joining": the hand-off
-// velocity is not linked between submaps yet), so it goes beside the outputs unless
-// `outputs_from_joining` is set.
+// (global/mapper/submap_joiner.hpp) is solved once at the end (and after accepted loops with
+// joining.after_loops); a failed solve is an event (counted, logged) and the pose graph's
+// answer is used. The joined answer measures worse than the pose graph's on the regression
+// loops (docs/findings.md), so it goes beside the outputs unless output.from_joining is set.
 void write_run_outputs(const RunOptions& o, const RunInputs& in, const WorldStart& ws, const SubmapBuilder& builder,
                        const GlobalWorker& worker, const GlobalMapper& mapper, const ClosedSubmapRecords& submaps,
                        const FrameLoop& run, Clock::time_point t_start, nlohmann::json* summary) {

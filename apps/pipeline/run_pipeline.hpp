@@ -28,7 +28,7 @@ struct RunOptions {
   RunFaultOptions faults;         // test hooks: faults injected on purpose (none by default)
 };
 
-// Writes every output (README, "Outputs of srslam run"); returns 0. Throws InputError for bad
+// Writes every output (docs/architecture.md, "Outputs"); returns 0. Throws InputError for bad
 // input; a run that stops early leaves summary.json with "completed": false (and, when it can
 // still be written, "error": the message and the frames processed so far).
 int run_slam(const RunOptions& options);

@@ -17,7 +17,7 @@
 
 namespace srslam {
 
-// True when PATH is an on-disk dataset of observations (README, "On-disk dataset format")
+// True when PATH is an on-disk dataset of observations (docs/architecture.md, "Dataset of observations")
 // rather than something a frame source reads.
 bool is_observation_dataset(const std::string& path);
 

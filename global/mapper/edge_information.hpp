@@ -50,8 +50,8 @@ struct OdometryWeighting {
   // the export, which has the inherited prior subtracted. The pose graph has no landmarks, so
   // an edge from the export has lost what the submap knew through the features it was handed,
   // whose information the export leaves to the previous submap's features, which the graph
-  // marginalises away too: that edge is weaker than the submap's own estimate (measured in
-  // README, "Submaps and the global layer"). The price: consecutive edges then share what one
+  // marginalises away too: that edge is weaker than the submap's own estimate (measured:
+  // docs/findings.md). The price: consecutive edges then share what one
   // submap handed to the next, which the graph treats as independent, so it is somewhat
   // over-confident (and its loop χ² gate with it). Falls back to the export when the record
   // has none.

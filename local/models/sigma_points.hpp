@@ -13,7 +13,7 @@ enum class SigmaSchemeKind {
 };
 
 struct SigmaScheme {
-  // The default was chosen from `srslam nees` (README, "Consistency"): the central form had no
+  // The default was chosen from `srslam nees` (docs/results.md, "Consistency"): the central form had no
   // failure, recovery or refused operation in 50 × 500 runs of both scenarios.
   SigmaSchemeKind kind = SigmaSchemeKind::central;
   double alpha = 1.0, beta = 0.0, kappa = 0.0;  // scaled only

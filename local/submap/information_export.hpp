@@ -1,5 +1,5 @@
 #pragma once
-// A closed submap's information export (docs/algorithm.md §11 in the design; docs/algorithm.md).
+// A closed submap's information export (docs/algorithm.md §11).
 // The export is the information the submap's own measurements added:
 //   Λ_lik = Λ_post − Λ_prior over
 //   [features (XYZ) | end pose (r, δφ) | end velocity (v, ω) | start velocity (v_s, ω_s)],
