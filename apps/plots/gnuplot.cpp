@@ -27,8 +27,9 @@ std::string quoted(const std::string& s) {
 
 void write_plot_png(const std::string& path, const std::vector<PlotSeries>& series, const PlotOptions& o) {
   namespace fs = std::filesystem;
-  char dir_template[] = "/tmp/srslam_plot_XXXXXX";
-  if (!::mkdtemp(dir_template)) throw InputError(path + ": cannot create a temporary folder for the plot");
+  // The system's temporary folder (TMPDIR where set), not a fixed one.
+  std::string dir_template = (fs::temp_directory_path() / "srslam_plot_XXXXXX").string();
+  if (!::mkdtemp(dir_template.data())) throw InputError(path + ": cannot create a temporary folder for the plot");
   const fs::path dir(dir_template);
   const std::string tmp_png = path + ".tmp.png";
   std::ofstream script(dir / "plot.gp");

@@ -169,21 +169,29 @@ std::vector<Submap> SubmapBuilder::take_closed() {
   return out;
 }
 
+namespace {
+
+// What a close's export leaves out. A feature started in the closing frame has nothing in this
+// submap but its initialisation (the first pixel and the depth prior). When it is handed off (not
+// after a lost track), the next submap carries that initialisation as its prior, which its export
+// keeps, so this export leaves it out or the join would count it twice.
+std::vector<long> left_out_of_export(bool lost, bool handoff_started_at_close, const std::vector<long>& started) {
+  return !lost && handoff_started_at_close ? started : std::vector<long>{};
+}
+
+}  // namespace
+
 std::unique_ptr<Filter> SubmapBuilder::export_copy(bool lost) const {
-  // A feature started in the closing frame has nothing in this submap but its initialisation
-  // (the first pixel and the depth prior). When it is handed off, the next submap carries that
-  // initialisation as its prior, which its export keeps, so this export leaves it out or the
-  // join would count it twice.
-  const bool leave_out_started = !lost && options_.handoff_features_started_at_close;
-  return srslam::export_copy(*filter_, leave_out_started ? started_last_frame_ : std::vector<long>{}, inherited_prior_,
-                             false)
+  return srslam::export_copy(
+             *filter_, left_out_of_export(lost, options_.handoff_features_started_at_close, started_last_frame_),
+             inherited_prior_, false)
       .filter;
 }
 
 std::vector<long> SubmapBuilder::write_export(bool lost, Submap* s, SubmapCloseDiagnostics* diag) {
-  const bool leave_out_started = !lost && options_.handoff_features_started_at_close;
-  ExportCopy copy = srslam::export_copy(*filter_, leave_out_started ? started_last_frame_ : std::vector<long>{},
-                                        inherited_prior_, options_.subtract_inverse_depth_handoff_prior);
+  ExportCopy copy = srslam::export_copy(
+      *filter_, left_out_of_export(lost, options_.handoff_features_started_at_close, started_last_frame_),
+      inherited_prior_, options_.subtract_inverse_depth_handoff_prior);
   diag->converted_from_inverse_depth.insert(diag->converted_from_inverse_depth.end(),
                                             copy.converted_from_inverse_depth.begin(),
                                             copy.converted_from_inverse_depth.end());
