@@ -529,14 +529,19 @@ TEST(GlobalMapper, RefusesARepeatedIdAndANonFiniteEndPose) {
 
 // --- trajectory assembly ---------------------------------------------------------------------
 
+// Every submap's frames, and its true base.
+void frames_at_truth(const Scene& scene, std::vector<SubmapFrames>* frames, std::map<long, Sim3>* bases) {
+  for (const Submap& s : scene.submaps) {
+    frames->push_back(submap_frames(s));
+    (*bases)[s.id] = scene.truth[static_cast<std::size_t>(s.id)];
+  }
+}
+
 TEST(TrajectoryAssembly, CarriesEveryFrameIntoTheWorldOnce) {
   const Scene scene = make_scene({});
   std::vector<SubmapFrames> frames;
   std::map<long, Sim3> bases;
-  for (const Submap& s : scene.submaps) {
-    frames.push_back(submap_frames(s));
-    bases[s.id] = scene.truth[s.id];
-  }
+  frames_at_truth(scene, &frames, &bases);
   AssemblyReport rep;
   const std::vector<WorldFramePose> out = assemble_trajectory(frames, bases, &rep);
   const long n = static_cast<long>(scene.submaps.size()), per = SceneOptions{}.frames_per_submap;
@@ -560,6 +565,50 @@ TEST(TrajectoryAssembly, CarriesEveryFrameIntoTheWorldOnce) {
   assemble_trajectory(frames, bases, &rep);
   EXPECT_EQ(rep.submaps_without_pose, 1);
   EXPECT_EQ(rep.frames, n * per + 1 - (per - 1));  // submap 3's frames but those it shares
+}
+
+TEST(TrajectoryAssembly, FramesFollowTheNextBase) {
+  const Scene scene = make_scene({});
+  std::vector<SubmapFrames> frames;
+  std::map<long, Sim3> bases;
+  frames_at_truth(scene, &frames, &bases);
+  AssemblyOptions bend;
+  bend.frames_follow_next_base = true;
+  const long per = SceneOptions{}.frames_per_submap;
+  // Bases where the frames end: nothing to correct, the same trajectory.
+  const std::vector<WorldFramePose> rigid = assemble_trajectory(frames, bases);
+  const std::vector<WorldFramePose> same = assemble_trajectory(frames, bases, nullptr, bend);
+  ASSERT_EQ(rigid.size(), same.size());
+  for (std::size_t k = 0; k < rigid.size(); ++k)
+    EXPECT_LT(max_abs_diff(rigid[k].T_W_C.translation(), same[k].T_W_C.translation()), 1e-9) << k;
+
+  // Base 2 moved (as a global layer would): rigid frames of submap 1 jump at the hand-off, bent
+  // ones start where they did and reach base 2 with the true frame-to-frame steps, about.
+  const Sim3 moved = bases[2] * Sim3(SO3::exp(Eigen::Vector3d(0.0, 0.05, 0.02)), Eigen::Vector3d(0.3, -0.2, 0.1), 1.03);
+  std::map<long, Sim3> shifted = bases;
+  shifted[2] = moved;
+  const std::vector<WorldFramePose> jumped = assemble_trajectory(frames, shifted);
+  const std::vector<WorldFramePose> bent = assemble_trajectory(frames, shifted, nullptr, bend);
+  const std::size_t first1 = static_cast<std::size_t>(per), first2 = static_cast<std::size_t>(2 * per);
+  EXPECT_LT(max_abs_diff(bent[first1].T_W_C.translation(), bases[1].translation()), 1e-12);
+  EXPECT_LT(max_abs_diff(bent[first2].T_W_C.translation(), moved.translation()), 1e-12);
+  const auto step_error = [&](const std::vector<WorldFramePose>& t, std::size_t k) {
+    return ((t[k].T_W_C.translation() - t[k - 1].T_W_C.translation()) -
+            (rigid[k].T_W_C.translation() - rigid[k - 1].T_W_C.translation())).norm();
+  };
+  const double shift = (moved.translation() - bases[2].translation()).norm();
+  EXPECT_GT(step_error(jumped, first2), 0.9 * shift);
+  for (std::size_t k = first1 + 1; k <= first2; ++k) EXPECT_LT(step_error(bent, k), 0.6 * shift) << k;
+  // Other submaps' frames are untouched.
+  for (std::size_t k = 0; k <= first1; ++k)
+    EXPECT_LT(max_abs_diff(bent[k].T_W_C.translation(), rigid[k].T_W_C.translation()), 1e-12) << k;
+
+  // The last submap has no next base; given where its end goes, its last frame is put there.
+  const long last = scene.submaps.back().id;
+  AssemblyOptions with_end = bend;
+  with_end.end_poses[last] = scene.truth[static_cast<std::size_t>(last + 1)] * Sim3(SO3(), Eigen::Vector3d(0.2, 0, 0), 1.0);
+  const std::vector<WorldFramePose> ended = assemble_trajectory(frames, bases, nullptr, with_end);
+  EXPECT_LT(max_abs_diff(ended.back().T_W_C.translation(), with_end.end_poses[last].translation()), 1e-9);
 }
 
 }  // namespace

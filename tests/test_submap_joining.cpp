@@ -490,6 +490,60 @@ TEST(SubmapJoiningLoop, JoiningBeatsThePoseGraphOnANoisyLoop) {
   EXPECT_LT(chi2, dof + 5.0 * std::sqrt(2.0 * dof));
 }
 
+// The last submap's end is marginalised in the problem, then estimated from its own factor with
+// the solution held: on a noise-free loop it is the true end; on a noisy one no small move of it
+// lowers that factor's cost (the optimality of a least-squares solution, checked numerically).
+TEST(SubmapJoiningLoop, FreeEndOfTheLastSubmapIsItsFactorsBest) {
+  for (const double noise : {0.0, 1.0}) {
+    LoopScene scene = make_loop(20, noise, 3);
+    if (noise > 0.0) {
+      // The scene's exports are diagonal, where the end pose shares nothing with the features
+      // and stays where the filter put it; a correlated one (as a filter's is) lets it move.
+      std::mt19937_64 rng(5);
+      Submap& last = scene.submaps.back();
+      last.sqrt_information = correlated_error(rng, last.sqrt_information.cols(), 0.02).sqrt_information;
+    }
+    long loops = 0;
+    const Estimate start = pose_graph_estimate(scene, &loops);
+    const JoiningOptions o = without_scale_row(tight_options());
+    const JoiningResult r = join_submaps(scene.submaps, start.bases, start.landmarks, o);
+    ASSERT_EQ(r.status, JoiningStatus::kConverged) << r.message;
+    ASSERT_EQ(r.free_end_poses.size(), 1u);
+    const Submap& last = scene.submaps.back();
+    const Sim3 end = r.free_end_poses.at(last.id);
+    if (noise == 0.0) {
+      const Sim3 truth = scene.truth.back() * Sim3::from_se3(last.end_pose_base);
+      EXPECT_LT(max_abs_diff(end.translation(), truth.translation()), 1e-7);
+      EXPECT_LT(max_abs_diff(end.rotation().matrix(), truth.rotation().matrix()), 1e-8);
+      continue;
+    }
+    Eigen::VectorXd offset;
+    const Eigen::MatrixXd F = joining_factor(last, true, false, false, &offset);
+    std::unique_ptr<ceres::CostFunction> cost(make_submap_joining_cost(last, F, true, false, false, 0.0, offset));
+    double base[8], next[8];
+    sim3_to_parameters(r.bases.at(last.id), base);
+    std::vector<Eigen::Vector3d> landmarks;
+    for (const SubmapFeature& f : last.features) landmarks.push_back(r.landmarks.at(f.id));
+    const auto cost_at = [&](const Sim3& T) {
+      sim3_to_parameters(T, next);
+      std::vector<const double*> blocks{base, next};
+      for (const Eigen::Vector3d& X : landmarks) blocks.push_back(X.data());
+      Eigen::VectorXd residual(F.rows());
+      EXPECT_TRUE(cost->Evaluate(blocks.data(), residual.data(), nullptr));
+      return residual.squaredNorm();
+    };
+    const double best = cost_at(end);
+    std::mt19937_64 rng(9);
+    for (int trial = 0; trial < 20; ++trial) {
+      Vector7d step = 1e-3 * normal_vector(rng, 7);
+      step(6) = 0.0;  // the end's own scale is not measured (no scale row here)
+      EXPECT_GE(cost_at(end * Sim3::exp(step)), best * (1.0 - 1e-9)) << trial;
+    }
+    // Rigidly attached, the end would sit where the filter put it: a worse fit.
+    EXPECT_GT(cost_at(r.bases.at(last.id) * Sim3::from_se3(last.end_pose_base)), best);
+  }
+}
+
 // --- 4. determinism and bad input -------------------------------------------------------
 
 TEST(SubmapJoiningLoop, BitIdenticalForTheSameInput) {

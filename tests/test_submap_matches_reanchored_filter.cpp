@@ -116,6 +116,9 @@ TEST(SubmapMatchesReanchoredFilter, EveryFrameAfterTheClose) {
   SubmapBuilderOptions o;
   o.filter_options.sigma_pixel_px = so.pixel_sigma_px;
   o.handoff_features_started_at_close = true;
+  // A fixed ρ0 prior: from the scene's depths, a feature started after the close would read a
+  // different map in the submap (only what it inherited) than in the single filter.
+  o.tracker.map.inverse_depth_from_map = false;
   SubmapBuilderOptions single = o, bounded = o;
   single.single_map = true;
   bounded.max_features = 30;

@@ -25,10 +25,14 @@ std::vector<double> slice(const std::vector<double>& v, size_t begin, size_t end
 }
 
 Trajectory trajectory_from_bases(const std::vector<SubmapFrames>& frames, const std::map<long, Sim3>& bases_in_b0,
-                                 const SE3& T_W_B0) {
+                                 const SE3& T_W_B0, bool frames_follow_next_base,
+                                 const std::map<long, Sim3>& end_poses_in_b0 = {}) {
   std::map<long, Sim3> bases;
   for (const auto& [id, T] : bases_in_b0) bases[id] = Sim3::from_se3(T_W_B0) * T;
-  return to_trajectory(assemble_trajectory(frames, bases));
+  AssemblyOptions assembly;
+  assembly.frames_follow_next_base = frames_follow_next_base;
+  for (const auto& [id, T] : end_poses_in_b0) assembly.end_poses[id] = Sim3::from_se3(T_W_B0) * T;
+  return to_trajectory(assemble_trajectory(frames, bases, nullptr, assembly));
 }
 
 // The bases of the odometry chain: each submap's base is its predecessor's end pose.
@@ -130,10 +134,15 @@ RunTrajectories assemble_run_trajectories(const GlobalMapper& mapper, const Join
     for (const auto& [id, T] : joined.solve.bases) joined_bases[id] = T;
   r.bases = r.use_joined ? joined_bases : graph_bases;
   const std::map<long, Sim3> chain = open_loop_bases(submaps.ends);
-  r.estimate = trajectory_from_bases(submaps.frames, r.bases, T_W_B0);
-  r.open_loop = trajectory_from_bases(submaps.frames, chain, T_W_B0);
-  r.pose_graph = trajectory_from_bases(submaps.frames, graph_bases, T_W_B0);
-  if (joined.usable) r.joined = trajectory_from_bases(submaps.frames, joined_bases, T_W_B0);
+  // The join moves each submap's end (its estimate of the next base) along the export's weak
+  // directions, which the filter's frames know nothing of, so its frames follow the next base;
+  // the pose graph keeps each end pose within a few cm of its odometry, and bending its frames
+  // measured worse (docs/findings.md), so they stay rigid. The open loop's ends are its bases.
+  r.open_loop = trajectory_from_bases(submaps.frames, chain, T_W_B0, false);
+  r.pose_graph = trajectory_from_bases(submaps.frames, graph_bases, T_W_B0, false);
+  if (joined.usable)
+    r.joined = trajectory_from_bases(submaps.frames, joined_bases, T_W_B0, true, joined.solve.free_end_poses);
+  r.estimate = r.use_joined ? r.joined : r.pose_graph;
   return r;
 }
 

@@ -10,6 +10,7 @@
 #include "common/so3.hpp"
 #include "global/joining/submap_consistency.hpp"
 
+
 namespace srslam {
 
 namespace {
@@ -71,12 +72,18 @@ nlohmann::json submap_consistency_json(const std::vector<Submap>& submaps, const
       out.push_back({{"submap", s.id}, {"chi2", 0.0}, {"dof", 0}, {"inside", false}, {"no_information", true}});
       continue;
     }
-    out.push_back({{"submap", c.submap},
-                   {"chi2", c.chi2},
-                   {"dof", c.dof},
-                   {"inside", c.inside},
-                   {"scale", c.scale},
-                   {"with_features", c.with_features}});
+    nlohmann::json row = {{"submap", c.submap},  {"chi2", c.chi2},   {"dof", c.dof},
+                          {"inside", c.inside},  {"scale", c.scale}, {"with_features", c.with_features}};
+    // The pose part alone as well: an aggregate χ² can hide over-confident features behind an
+    // under-confident end pose, and the join needs both right.
+    SubmapTruth pose_only = truth;
+    pose_only.points_world = nullptr;
+    SubmapConsistency p;
+    if (c.with_features && submap_consistency(s, pose_only, &p)) {
+      row["chi2_pose"] = p.chi2;
+      row["dof_pose"] = p.dof;
+    }
+    out.push_back(row);
   }
   return out;
 }

@@ -332,6 +332,54 @@ std::string landmark_covariances(const JoiningOptions& options, const JoiningPro
   return {};
 }
 
+// The end pose of each submap that no next base follows, given the solution. The problem
+// marginalised it (nothing shares it); the frames of that submap still need to know where the
+// join puts their last camera (global/graph/trajectory_assembly.hpp). It is the submap's own
+// factor with the end pose and end velocity free and everything else held at the solution: a
+// small problem of 14 variables per submap, solved from the filter's end pose.
+void estimate_free_ends(const JoiningOptions& options, const ceres::Solver::Options& solver_options,
+                        const JoiningProblem& P, JoiningResult* result) {
+  const double scale_row_sigma = options.base_freedom == BaseFreedom::kSim3 ? options.handoff_log_scale_sigma : 0.0;
+  for (std::size_t k = 0; k < P.used.size(); ++k) {
+    const Submap& s = *P.used[k];
+    if (!P.contributes(k) || P.next[k] != kNone) continue;
+    const bool end_velocity = s.exports_end_velocity;
+    Eigen::VectorXd offset;
+    const Eigen::MatrixXd factor = joining_factor(s, true, end_velocity, P.start_link[k], &offset);
+    if (factor.rows() == 0) continue;
+    BaseBlock base = P.bases[k];
+    BaseBlock end{};
+    const Sim3 T_W_B = sim3_from_parameters(base.data());
+    sim3_to_parameters(T_W_B * Sim3::from_se3(s.end_pose_base), end.data());
+    VelocityBlock velocity{};
+    for (int a = 0; a < 3; ++a) {
+      velocity[a] = T_W_B.scale() * s.end_velocity(a);
+      velocity[3 + a] = s.end_velocity(3 + a);
+    }
+    VelocityBlock start = P.start_link[k] ? P.velocity[P.previous[k]] : VelocityBlock{};
+    std::vector<LandmarkBlock> landmarks;
+    for (const SubmapFeature& f : s.features) landmarks.push_back(P.landmarks[P.landmark_index.at(f.id)]);
+
+    ceres::Problem::Options problem_options;
+    problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    ceres::Problem problem(problem_options);
+    std::vector<double*> blocks{base.data(), end.data()};
+    if (end_velocity) blocks.push_back(velocity.data());
+    if (P.start_link[k]) blocks.push_back(start.data());
+    for (LandmarkBlock& l : landmarks) blocks.push_back(l.data());
+    problem.AddResidualBlock(
+        make_submap_joining_cost(s, factor, true, end_velocity, P.start_link[k], scale_row_sigma, offset), nullptr,
+        blocks);
+    Sim3Manifold sim3;
+    problem.SetManifold(end.data(), &sim3);
+    for (double* b : blocks)
+      if (b != end.data() && b != velocity.data()) problem.SetParameterBlockConstant(b);
+    ceres::Solver::Summary summary;
+    ceres::Solve(solver_options, &problem, &summary);
+    if (summary.IsSolutionUsable()) result->free_end_poses[s.id] = sim3_from_parameters(end.data());
+  }
+}
+
 }  // namespace
 
 const char* to_string(JoiningStatus status) {
@@ -381,6 +429,7 @@ JoiningResult join_submaps(const std::vector<Submap>& submaps, const std::map<lo
   publish(P, initial_bases, options, &result);
   if (!summary.IsSolutionUsable()) return finish(JoiningStatus::kSolverFailure, summary.message);
   record_chi2(residual_ids, &problem, &result);
+  estimate_free_ends(options, solver_options, P, &result);
   const std::string covariance_message = landmark_covariances(options, P, &problem, &result);
   const bool converged = summary.termination_type == ceres::CONVERGENCE;
   return finish(converged ? JoiningStatus::kConverged : JoiningStatus::kIterationLimit,

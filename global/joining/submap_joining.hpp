@@ -62,17 +62,16 @@ struct JoiningOptions {
   double parameter_tolerance = 1e-10;
   double gradient_tolerance = 1e-12;
   BaseFreedom base_freedom = BaseFreedom::kSim3;
-  // σ of the hand-off's log-scale row log(s_i/s_next) (global/joining/submap_joining_cost.hpp). The hand-off is a rigid
-  // change of frame, so for one filter's exact information the units do not change and the row
-  // is a constraint (1e-6: what tests/test_joining_matches_single_filter.cpp uses). The default
-  // is the scale drift per submap the pose graph allows too (odometry_log_scale_sigma, 0.02):
-  // the filters' scale information is over-confident (the join's χ² of the first submap is
-  // 680 on 189 rows on the 5 000-frame loop), and with the units held the join could not
-  // spread a loop's scale correction: measured 2026-12-17 the joined ATE was 0.38 m
-  // instead of 0.10 m there, 0.74 instead of 0.08 m over 20 000 frames, 0.12 instead of 0.07 m
-  // on loop seed 1. ≤ 0: no row, the relative scale left to the shared landmarks and
-  // velocities.
-  double handoff_log_scale_sigma = 0.02;
+  // σ of the hand-off's log-scale row log(s_i/s_next) (global/joining/submap_joining_cost.hpp).
+  // The hand-off is a rigid change of frame, so for one filter's exact information the units do
+  // not change and the row is a constraint (1e-6: what tests/test_joining_matches_single_filter.cpp
+  // uses). Each base's scale also stands for the mean scale of its submap's content, which drifts
+  // within a submap, so a small σ lets a loop's scale correction spread over the chain. The
+  // default was chosen on the regression loops (docs/results.md, 2026-12-22: 0.005 against 1e-6,
+  // 0.01 and 0.02) and checked on loops no setting was tuned on; before the first submap's
+  // inverse-depth prior came from the scene, its over-confident export needed 0.02. ≤ 0: no
+  // row, the relative scale left to the shared landmarks and velocities.
+  double handoff_log_scale_sigma = 0.005;
   // The gauge of the part holding this id; other parts keep their lowest id. Default: lowest.
   std::optional<long> fixed_base;
   // Landmark covariances from ceres::Covariance (sparse QR) at the solution.
@@ -95,6 +94,10 @@ struct JoiningResult {
   std::map<long, Eigen::Vector3d> landmarks;   // every feature id of those submaps
   // The hand-off velocity u = [s·v | ω] of each velocity link, keyed by the earlier submap's id.
   std::map<long, Eigen::Matrix<double, 6, 1>> link_velocities;
+  // Where the join puts the last camera of each submap that no next base follows (the last
+  // one, or one cut off by a lost track), as the pose of a base there: the end pose free, the
+  // rest held at the solution. Frames follow it (global/graph/trajectory_assembly.hpp).
+  std::map<long, Sim3> free_end_poses;
   std::map<long, Eigen::Matrix3d> landmark_covariances;  // when asked for and computable
   bool covariances_computed = false;
   std::vector<long> fixed_base_ids;            // the gauge of each connected part

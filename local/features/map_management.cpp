@@ -35,7 +35,8 @@ int MapManager::cell_of(const Eigen::Vector2d& px) const {
 }
 
 MapDecisions MapManager::decide(long frame, const Filter& filter, const std::vector<Eigen::Vector2d>& predicted,
-                                const std::vector<FeatureCandidate>& candidates) const {
+                                const std::vector<FeatureCandidate>& candidates,
+                                const std::vector<Eigen::Vector3d>& known_points) const {
   const MapManagementOptions& o = options_;
   const FilterState& st = filter.state();
   const auto& entries = st.layout.entries;
@@ -110,6 +111,10 @@ MapDecisions MapManager::decide(long frame, const Filter& filter, const std::vec
       going.insert(stale[k].second);
     }
     while (excess-- > 0 && !d.add.empty()) d.add.pop_back();
+  }
+  if (o.inverse_depth_from_map && !d.add.empty()) {
+    const double rho = scene_inverse_depth(filter, known_points);
+    for (NewFeature& a : d.add) a.inverse_depth = rho;
   }
 
   // ID → XYZ where the Euclidean form is linear enough, lowest index first, bounded per frame.

@@ -21,6 +21,7 @@
 #include <map>
 #include <vector>
 
+#include "local/features/scene_depth.hpp"
 #include "local/filter/filter.hpp"
 
 namespace srslam {
@@ -41,6 +42,9 @@ struct MapManagementOptions {
   int max_features = 60;             // the state bound, in features
   int max_conversions_per_frame = 2;
   double linearity_threshold = 0.1;  // Civera et al.'s L_d for ID → XYZ
+  // New features start at the map's own inverse depth (local/features/scene_depth.hpp) once
+  // it has determined features; false: always at the filter's configured ρ0.
+  bool inverse_depth_from_map = true;
 };
 
 // A pixel where a new feature could start (a detected corner, or a synthetic observation).
@@ -73,8 +77,11 @@ class MapManager {
   // The decisions for this frame, given the filter after its update, the pixels at which the
   // state's features are predicted (predicted[k] for layout entry k, NaN where unpredictable)
   // and the candidates for new features. Conversions are read from the filter's marginals.
+  // known_points: metric points outside the state (a start target), which tell the new
+  // features' inverse depth (local/features/scene_depth.hpp) before the map can.
   MapDecisions decide(long frame, const Filter& filter, const std::vector<Eigen::Vector2d>& predicted,
-                      const std::vector<FeatureCandidate>& candidates) const;
+                      const std::vector<FeatureCandidate>& candidates,
+                      const std::vector<Eigen::Vector3d>& known_points = {}) const;
 
   // Forget the records of features the caller has removed (or that the filter refused).
   void forget(const std::vector<long>& ids);

@@ -242,7 +242,9 @@ MapDecisions Tracker::manage(long frame, const std::vector<FeatureCandidate>& ca
   // Predictions are of the layout before this frame's update, which does not change it.
   if (predicted_pixels_.size() != ref.state().layout.entries.size())
     predicted_pixels_.assign(ref.state().layout.entries.size(), Eigen::Vector2d::Constant(std::nan("")));
-  const MapDecisions d = manager_.decide(frame, ref, predicted_pixels_, candidates);
+  std::vector<Eigen::Vector3d> known_positions;
+  for (const KnownPoint& k : known_) known_positions.push_back(k.position);
+  const MapDecisions d = manager_.decide(frame, ref, predicted_pixels_, candidates, known_positions);
   if (!d.delete_ids.empty()) {
     run(
         [&](Filter& f, StepForm) {

@@ -58,6 +58,8 @@ FeatureStatus check_input(const InverseDepthInitOptions& o, const std::vector<Ne
     if (!ids.insert(f.id).second)
       return FeatureStatus::failure(Code::bad_input, j, "feature id " + std::to_string(f.id) + " is already taken");
     if (!f.pixel.allFinite()) return FeatureStatus::failure(Code::not_unprojectable, j, "pixel is not finite");
+    if (!std::isfinite(f.inverse_depth))
+      return FeatureStatus::failure(Code::bad_input, j, "feature id " + std::to_string(f.id) + ": ρ0 is not finite");
   }
   return FeatureStatus::success();
 }
@@ -68,6 +70,15 @@ bool pixel_ray(const PinholeRadTanCamera& camera, const Eigen::Vector2d& uv, Eig
   if (!u.ok()) return false;
   *ray = Eigen::Vector3d(u.normalized.x(), u.normalized.y(), 1.0);
   return true;
+}
+
+// A feature's own ρ0 (NewFeature::inverse_depth) keeps the configured prior's shape σ_ρ/ρ0, so
+// that the prior's 95 % region still reaches infinity.
+double prior_rho(const InverseDepthInitOptions& o, const NewFeature& f) {
+  return f.inverse_depth > 0.0 ? f.inverse_depth : o.rho_initial;
+}
+double prior_sigma_rho(const InverseDepthInitOptions& o, const NewFeature& f) {
+  return f.inverse_depth > 0.0 && o.rho_initial > 0.0 ? o.sigma_rho * f.inverse_depth / o.rho_initial : o.sigma_rho;
 }
 
 FeatureStatus unprojectable(Index j, const Eigen::Vector2d& uv) {
@@ -182,7 +193,7 @@ FeatureStatus new_columns(const PinholeRadTanCamera& camera, const InverseDepthI
   }
   const Eigen::RowVectorXd unmoved = (2.0 * h) * (a.center.transpose() - ref_row);
   for (Index j = 0; j < k; ++j) {
-    Y(N + 4 * k + j, 3 * j + 2) = o.sigma_rho;  // h·2γσ_ρ, written exactly
+    Y(N + 4 * k + j, 3 * j + 2) = prior_sigma_rho(o, features[static_cast<size_t>(j)]);  // h·2γσ_ρ, written exactly
     put_angles(N + 5 * k + j, unmoved);
   }
   out->R = MatrixXd::Zero(6 * k, 6 * k);
@@ -207,7 +218,7 @@ FeatureStatus new_columns(const PinholeRadTanCamera& camera, const InverseDepthI
   out->mean.resize(6 * k);
   for (Index j = 0; j < k; ++j) {
     out->mean.segment<2>(3 * j) = a.mean.segment<2>(2 * j);
-    out->mean(3 * j + 2) = o.rho_initial;
+    out->mean(3 * j + 2) = prior_rho(o, features[static_cast<size_t>(j)]);
     out->mean.segment<3>(3 * k + 3 * j) = st.x.segment<3>(c + kCamPos);
   }
   return FeatureStatus::success();
@@ -321,8 +332,9 @@ FeatureStatus add_inverse_depth_features_ukf(const PinholeRadTanCamera& camera, 
       Dp.block<1, 2>(N + 2 * k + l, 3 * j) = (a.center.segment<2>(2 * j) - ref.segment<2>(2 * j)).transpose();
       Dm.block<1, 2>(N + 2 * k + l, 3 * j) = Dp.block<1, 2>(N + 2 * k + l, 3 * j);
     }
-    Dp(N + 2 * k + j, 3 * j + 2) = w.gamma * o.sigma_rho;
-    Dm(N + 2 * k + j, 3 * j + 2) = -w.gamma * o.sigma_rho;
+    const double sigma_rho = prior_sigma_rho(o, features[static_cast<size_t>(j)]);
+    Dp(N + 2 * k + j, 3 * j + 2) = w.gamma * sigma_rho;
+    Dm(N + 2 * k + j, 3 * j + 2) = -w.gamma * sigma_rho;
   }
   MatrixXd Paa = w.w_i * (Dp.transpose() * Dp + Dm.transpose() * Dm);
   if (w.w_cov0 != 0.0) {
@@ -357,7 +369,7 @@ FeatureStatus add_inverse_depth_features_ukf(const PinholeRadTanCamera& camera, 
   VectorXd pre(6 * k);
   for (Index j = 0; j < k; ++j) {
     pre.segment<2>(3 * j) = a.mean.segment<2>(2 * j);
-    pre(3 * j + 2) = o.rho_initial;
+    pre(3 * j + 2) = prior_rho(o, features[static_cast<size_t>(j)]);
     pre.segment<3>(3 * k + 3 * j) = state->x.segment<3>(c + kCamPos);
   }
   commit_state(features, pre, state);
@@ -401,7 +413,7 @@ FeatureStatus add_inverse_depth_features_ekf(const PinholeRadTanCamera& camera, 
     J_pose.block<3, 3>(6 * j + 3, 0).setIdentity();
     J_pixel[static_cast<size_t>(j)] = d_angles_d_m * R.leftCols<2>() * d_pixel_d_xy.inverse();
     pre.segment<2>(3 * j) = ray_azimuth_elevation(m);
-    pre(3 * j + 2) = o.rho_initial;
+    pre(3 * j + 2) = prior_rho(o, features[static_cast<size_t>(j)]);
     pre.segment<3>(3 * k + 3 * j) = state->x.segment<3>(c + kCamPos);
   }
 
@@ -411,7 +423,7 @@ FeatureStatus add_inverse_depth_features_ekf(const PinholeRadTanCamera& camera, 
   for (Index j = 0; j < k; ++j) {
     const Eigen::Matrix2d& Jp = J_pixel[static_cast<size_t>(j)];
     inner.block<2, 2>(6 * j, 6 * j) += (o.sigma_pixel_px * o.sigma_pixel_px) * Jp * Jp.transpose();
-    inner(6 * j + 2, 6 * j + 2) += o.sigma_rho * o.sigma_rho;
+    inner(6 * j + 2, 6 * j + 2) += std::pow(prior_sigma_rho(o, features[static_cast<size_t>(j)]), 2);
   }
   MatrixXd P_new(n, n);
   P_new.topLeftCorner(c, c) = P.topLeftCorner(c, c);

@@ -45,6 +45,9 @@ struct MeasurementTarget {
 struct NewFeature {
   long id = 0;
   Eigen::Vector2d pixel = Eigen::Vector2d::Zero();  // as observed: distorted, OpenCV convention
+  // ρ0 of this feature, 1/(map unit) (local/features/scene_depth.hpp); ≤ 0: the filter's
+  // configured prior. Its σ_ρ keeps the configured prior's ratio σ_ρ/ρ0.
+  double inverse_depth = 0.0;
 };
 
 }  // namespace srslam
