@@ -21,6 +21,7 @@
 
 #include "global/mapper/edge_information.hpp"
 #include "global/mapper/global_mapper.hpp"
+#include "global/mapper/submap_joiner.hpp"
 #include "global/graph/sim3_ceres.hpp"
 #include "global/graph/trajectory_assembly.hpp"
 #include "tests/support/numeric_support.hpp"
@@ -401,6 +402,52 @@ TEST(GlobalMapper, RansacRejectsAWrongAssociation) {
   EXPECT_TRUE(has_loop(mapper, 3, 36));
   const std::vector<Sim3> truth(scene.truth.begin(), scene.truth.end() - 1);
   EXPECT_LT(aligned_rms(r.bases, truth), 0.5 * aligned_rms(dead_reckoning(scene), truth));
+}
+
+// A genuine revisit that also shares a few wrong ids: the loop is accepted, its RANSAC leaves
+// the wrong ones out, and the join does not make them one landmark with the old submap's copy.
+TEST(GlobalMapper, LoopInliersAloneMergeLandmarksInTheJoin) {
+  Scene scene = make_scene({});
+  // Submap 39 revisits where submap 3 was, next to 2. A point that 39 sees and 2 does not, and a
+  // point that 2 sees and 39 does not, get one new id, in every submap of their lap: a wrong match that
+  // the hand-offs carry along as a real one would be.
+  const auto ids_of = [&](int k) {
+    std::set<long> ids;
+    for (const SubmapFeature& f : scene.submaps[static_cast<std::size_t>(k)].features) ids.insert(f.id);
+    return ids;
+  };
+  const std::set<long> seen39 = ids_of(39), seen2 = ids_of(2);
+  std::vector<long> only39, only2;
+  for (const long id : seen39) if (!seen2.count(id)) only39.push_back(id);
+  for (const long id : seen2) if (!seen39.count(id)) only2.push_back(id);
+  std::set<long> wrong;
+  for (std::size_t i = 0; i < std::min<std::size_t>({3, only39.size(), only2.size()}); ++i) {
+    const long id = 1000000 + static_cast<long>(i);
+    for (std::size_t k = 0; k < scene.submaps.size(); ++k)
+      for (SubmapFeature& f : scene.submaps[k].features)
+        if ((k >= 30 && f.id == only39[i]) || (k <= 8 && f.id == only2[i])) f.id = id;
+    wrong.insert(id);
+  }
+  ASSERT_GE(wrong.size(), 1u) << "no point for a wrong match";
+  GlobalMapper mapper;
+  run_mapper(mapper, scene);
+  bool loop_to_2 = false;
+  for (const LoopEdge& l : mapper.accepted_loop_edges()) {
+    if (l.new_id != 39) continue;
+    loop_to_2 = loop_to_2 || l.old_id == 2;
+    EXPECT_EQ(static_cast<long>(l.inlier_ids.size()), l.inliers);
+    EXPECT_TRUE(std::is_sorted(l.inlier_ids.begin(), l.inlier_ids.end()));
+    for (const long id : l.inlier_ids) EXPECT_EQ(wrong.count(id), 0u) << "wrong id " << id << " kept by the fit";
+  }
+  ASSERT_TRUE(loop_to_2);
+
+  SubmapJoiner joiner{JoiningOptions{}};
+  for (const Submap& s : scene.submaps) joiner.add(s);
+  const JoinedMap& joined = joiner.join(mapper);
+  ASSERT_TRUE(joined.usable) << joined.solve.message;
+  std::map<long, int> landmarks_of;
+  for (const JoinedLandmark& l : joined.landmarks) ++landmarks_of[l.id];
+  for (const long id : wrong) EXPECT_GE(landmarks_of[id], 2) << "wrong id " << id << " merged";
 }
 
 TEST(GlobalMapper, GateRejectsACoherentWrongAssociation) {

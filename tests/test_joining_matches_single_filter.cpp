@@ -351,9 +351,11 @@ NoiseLevelResult at_noise(double sigma_px, const RunVariant& variant = RunVarian
   o.tracker.map.linearity_threshold =
       variant.linearity_threshold < 0 ? kConversionThresholdPerPixel * sigma_px : variant.linearity_threshold;
   o.subtract_inverse_depth_handoff_prior = variant.subtract_inverse_depth_handoff_prior;
-  // One fixed ρ0 prior: from the scene's depths (the default), the prior of a feature started
-  // after the close reads a map that differs between the submap and the single filter (the
-  // submap holds only what it inherited), so the two would not start the same features alike.
+  // One fixed ρ0 prior: from the scene's depths, the prior of a feature started after the close
+  // reads a scene that differs between the submap and the single filter (the submap holds only
+  // what it inherited, and the known points only reach the first submap), so the two would not
+  // start the same features alike.
+  o.tracker.map.inverse_depth_from_known_points = false;
   o.tracker.map.inverse_depth_from_map = false;
 
   // The bounded run's first two submaps are what a run over [0, K) gives, K the frame after

@@ -77,17 +77,24 @@ TEST(SceneDepth, MedianOverDeterminedFeaturesInFront) {
 
 TEST(SceneDepth, ManagerHandsTheSceneDepthToNewFeatures) {
   const auto f = filter_holding({{{0, 0, 2}}, {{0, 0, 4}}, {{0, 0, 5}}});
-  MapManagementOptions o;
-  MapManager m(o, 640, 480);
-  m.record(3, {{10, 11, 12}, {}});  // searched, none matched: room for new features
+  const std::vector<Eigen::Vector3d> known = {{0, 0, 8}, {0, 1, 10}, {0, 0, 12}};
   const std::vector<FeatureCandidate> c = {{1, {500, 400}}};
-  const MapDecisions d = m.decide(3, *f, {}, c);
-  ASSERT_EQ(d.add.size(), 1u);
-  EXPECT_DOUBLE_EQ(d.add[0].inverse_depth, 1.0 / 4.0);
+  const auto first_prior = [&](const MapManagementOptions& o, const std::vector<Eigen::Vector3d>& points) {
+    MapManager m(o, 640, 480);
+    m.record(3, {{10, 11, 12}, {}});  // searched, none matched: room for new features
+    const MapDecisions d = m.decide(3, *f, {}, c, points);
+    EXPECT_EQ(d.add.size(), 1u);
+    return d.add.empty() ? -1.0 : d.add[0].inverse_depth;
+  };
+  MapManagementOptions o;  // the default: the known points alone
+  EXPECT_DOUBLE_EQ(first_prior(o, known), 1.0 / std::sqrt(101.0));
+  EXPECT_EQ(first_prior(o, {}), 0.0);  // none: the configured prior
+  o.inverse_depth_from_map = true;
+  EXPECT_DOUBLE_EQ(first_prior(o, {}), 1.0 / 4.0);
+  EXPECT_DOUBLE_EQ(first_prior(o, known), 1.0 / 5.0);  // {1/2, 1/4, 1/5, 1/8, 1/√101, 1/12}
+  o.inverse_depth_from_known_points = false;
   o.inverse_depth_from_map = false;
-  const MapDecisions fixed = MapManager(o, 640, 480).decide(3, *f, {}, c);
-  ASSERT_EQ(fixed.add.size(), 1u);
-  EXPECT_EQ(fixed.add[0].inverse_depth, 0.0);
+  EXPECT_EQ(first_prior(o, known), 0.0);
 }
 
 TEST(SceneDepth, OwnPriorKeepsTheConfiguredShapeInEveryFilter) {

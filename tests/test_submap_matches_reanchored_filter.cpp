@@ -117,7 +117,9 @@ TEST(SubmapMatchesReanchoredFilter, EveryFrameAfterTheClose) {
   o.filter_options.sigma_pixel_px = so.pixel_sigma_px;
   o.handoff_features_started_at_close = true;
   // A fixed ρ0 prior: from the scene's depths, a feature started after the close would read a
-  // different map in the submap (only what it inherited) than in the single filter.
+  // different scene in the submap (only what it inherited, no known points) than in the single
+  // filter.
+  o.tracker.map.inverse_depth_from_known_points = false;
   o.tracker.map.inverse_depth_from_map = false;
   SubmapBuilderOptions single = o, bounded = o;
   single.single_map = true;

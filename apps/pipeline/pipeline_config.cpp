@@ -163,8 +163,10 @@ std::vector<Setting> features_settings() {
               "after that, deleted while matched / searched is below this (0 to 1)"),
       setting("features.linearity_threshold", "linearity_threshold", SRSLAM_FIELD(local.tracker.map.linearity_threshold),
               "an inverse-depth feature becomes XYZ when Civera et al.'s linearity index L_d is below this (unitless)"),
+      setting("features.inverse_depth_from_known_points", "", SRSLAM_FIELD(local.tracker.map.inverse_depth_from_known_points),
+              "true: while known points (a start target) are in view, a new feature starts at their median inverse depth, its sigma scaled alike; false: at filter.initial_inverse_depth_per_m"),
       setting("features.inverse_depth_from_map", "", SRSLAM_FIELD(local.tracker.map.inverse_depth_from_map),
-              "true: a new feature starts at the median inverse depth of the map's determined features (its sigma scaled alike); false: at filter.initial_inverse_depth_per_m"),
+              "true: the median counts the map's determined features too, and is used without known points"),
   };
 }
 

@@ -314,6 +314,12 @@ LoopCandidateResult GlobalMapper::verify_candidate(const CandidateCorrespondence
   loop.T_old_new = fit.T_A_B;
   loop.sqrt_information = information.sqrt_information;
   loop.inliers = result.inliers;
+  for (const int k : fit.inliers) {
+    const auto& [old_column, new_column] = c.columns[static_cast<std::size_t>(k)];
+    const long id = old.feature_ids[static_cast<std::size_t>(old_column)];
+    if (id == current.feature_ids[static_cast<std::size_t>(new_column)]) loop.inlier_ids.push_back(id);
+  }
+  std::sort(loop.inlier_ids.begin(), loop.inlier_ids.end());
   loop.rms_error_m = fit.rms_error_m;
   loop.point_sigma_m = information.point_sigma_m;
   loops_.push_back(loop);

@@ -125,6 +125,9 @@ struct LoopEdge {
   Sim3 T_old_new;   // p_old ≈ T_old_new·p_new
   Matrix7d sqrt_information = Matrix7d::Identity();
   int inliers = 0;
+  // The feature ids both submaps hold whose correspondence the fit kept (ascending): the
+  // copies a join may take as one landmark. A shared id the fit threw out is a wrong match.
+  std::vector<long> inlier_ids;
   double rms_error_m = 0.0;
   double point_sigma_m = 0.0;
   bool rejected = false;  // by the χ² gate, in this or a later solve

@@ -19,7 +19,14 @@ struct LandmarkLabels {
   std::set<long> split_ids;              // ids that ended up as more than one landmark
 };
 
-LandmarkLabels label_landmarks(const std::vector<Submap>& submaps, const std::vector<std::pair<long, long>>& links) {
+// Two submaps whose shared copies are one landmark: all of them (odometry), or only the ids of
+// `only` (a loop edge's inliers).
+struct LandmarkLink {
+  long a = 0, b = 0;
+  const std::vector<long>* only = nullptr;  // ascending; nullptr: every shared id
+};
+
+LandmarkLabels label_landmarks(const std::vector<Submap>& submaps, const std::vector<LandmarkLink>& links) {
   std::vector<std::size_t> offset(submaps.size() + 1, 0);
   std::map<long, std::size_t> index_of;  // submap id → arrival index
   long max_id = 0;
@@ -35,8 +42,8 @@ LandmarkLabels label_landmarks(const std::vector<Submap>& submaps, const std::ve
     std::sort(sorted[k].begin(), sorted[k].end());
   }
   DisjointSets groups(offset.back());
-  for (const auto& [a_id, b_id] : links) {
-    const auto a = index_of.find(a_id), b = index_of.find(b_id);
+  for (const LandmarkLink& link : links) {
+    const auto a = index_of.find(link.a), b = index_of.find(link.b);
     if (a == index_of.end() || b == index_of.end() || a->second == b->second) continue;
     const auto& A = sorted[a->second];
     const auto& B = sorted[b->second];
@@ -46,7 +53,11 @@ LandmarkLabels label_landmarks(const std::vector<Submap>& submaps, const std::ve
       } else if (B[j].first < A[i].first) {
         ++j;
       } else {
-        groups.join(offset[a->second] + A[i++].second, offset[b->second] + B[j++].second);
+        const long id = A[i].first;
+        if (link.only == nullptr || std::binary_search(link.only->begin(), link.only->end(), id))
+          groups.join(offset[a->second] + A[i].second, offset[b->second] + B[j].second);
+        ++i;
+        ++j;
       }
     }
   }
@@ -94,10 +105,11 @@ const JoinedMap& SubmapJoiner::join(const GlobalMapper& mapper) {
   JoinedMap joined;
   joined.submaps = size();
 
-  std::vector<std::pair<long, long>> links;
+  std::vector<LandmarkLink> links;
   for (const Submap& s : submaps_)
-    if (s.previous_id >= 0) links.emplace_back(s.previous_id, s.id);
-  for (const LoopEdge& e : mapper.accepted_loop_edges()) links.emplace_back(e.old_id, e.new_id);
+    if (s.previous_id >= 0) links.push_back({s.previous_id, s.id, nullptr});
+  const std::vector<LoopEdge> loops = mapper.accepted_loop_edges();
+  for (const LoopEdge& e : loops) links.push_back({e.old_id, e.new_id, &e.inlier_ids});
   const LandmarkLabels labels = label_landmarks(submaps_, links);
   joined.split_landmarks = static_cast<long>(labels.original_id.size());
 

@@ -10,9 +10,10 @@
 // which on synthetic data (ids are the truth) would close every loop for free, verified or not,
 // and would ignore --no-loop-closure. So the joiner decides identity from the links the global
 // layer has actually established: two submaps' copies of an id are one landmark when the
-// submaps are linked by odometry (the hand-off shares features by construction) or by a loop
-// edge that was accepted and not later rejected by the χ² gate; the relation is closed
-// transitively. Other copies become landmarks of their own (relabelled for the solve, reported
+// submaps are linked by odometry (the hand-off shares features by construction), or by a loop
+// edge that was accepted and not later rejected by the χ² gate and the id is one of the edge's
+// RANSAC inliers (a shared id the fit threw out is a wrong match, which would bend the joined
+// map); the relation is closed transitively. Other copies become landmarks of their own (relabelled for the solve, reported
 // under their original id). With every loop verified, this is the plain join by id.
 //
 // Failure is an event: a solve whose status is not usable (or that throws) is counted, its

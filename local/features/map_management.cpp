@@ -112,8 +112,11 @@ MapDecisions MapManager::decide(long frame, const Filter& filter, const std::vec
     }
     while (excess-- > 0 && !d.add.empty()) d.add.pop_back();
   }
-  if (o.inverse_depth_from_map && !d.add.empty()) {
-    const double rho = scene_inverse_depth(filter, known_points);
+  if ((o.inverse_depth_from_known_points || o.inverse_depth_from_map) && !d.add.empty()) {
+    SceneDepthOptions depth;
+    depth.count_map_features = o.inverse_depth_from_map;
+    const double rho = scene_inverse_depth(
+        filter, o.inverse_depth_from_known_points ? known_points : std::vector<Eigen::Vector3d>(), depth);
     for (NewFeature& a : d.add) a.inverse_depth = rho;
   }
 

@@ -42,9 +42,13 @@ struct MapManagementOptions {
   int max_features = 60;             // the state bound, in features
   int max_conversions_per_frame = 2;
   double linearity_threshold = 0.1;  // Civera et al.'s L_d for ID → XYZ
-  // New features start at the map's own inverse depth (local/features/scene_depth.hpp) once
-  // it has determined features; false: always at the filter's configured ρ0.
-  bool inverse_depth_from_map = true;
+  // Where a new feature's ρ0 comes from (local/features/scene_depth.hpp), else the filter's
+  // configured prior: the known points of a start target (metric, so they tell the scene's
+  // depth from the first frame on), and the map's determined features. Measured 2026-12-22
+  // (docs/findings.md): the start target made the first submap's export consistent; the map's
+  // features made the open loops worse on the synthetic and the rendered loops, so they are off.
+  bool inverse_depth_from_known_points = true;
+  bool inverse_depth_from_map = false;
 };
 
 // A pixel where a new feature could start (a detected corner, or a synthetic observation).

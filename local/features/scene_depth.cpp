@@ -22,6 +22,7 @@ double scene_inverse_depth(const Filter& filter, const std::vector<Eigen::Vector
   };
   for (const Eigen::Vector3d& k : known_points) count(k);
   for (const MapEntry& e : st.layout.entries) {
+    if (!o.count_map_features) break;
     const double* entry = st.x.data() + e.offset;
     if (e.kind == MapEntryKind::inverse_depth) {
       const double rho = entry[2];

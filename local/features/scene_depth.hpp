@@ -20,6 +20,7 @@ struct SceneDepthOptions {
   // factor of about 1.5 at 1σ); XYZ features always count.
   double max_relative_sigma_inverse_depth = 0.5;
   int min_features = 3;  // fewer such features: no scene depth
+  bool count_map_features = true;  // false: the known points alone
 };
 
 // The median of 1/distance from the current camera, in 1/(map unit), over the map's determined
