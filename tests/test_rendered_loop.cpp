@@ -2,7 +2,7 @@
 // video front end: detection, warped-patch active search, 1-point RANSAC, submaps), evaluated
 // against the render's exact ground truth. Procedural textures, so the test does not depend on
 // ../shared. Asserted: ≥ 97 % of frames tracked, the return to the start closed as an
-// appearance loop, and ATE ≤ 1 % of the path with it. Not asserted, because it does not hold
+// appearance loop, and ATE ≤ 1 % of the path with it; with --no-loop-closure, no loop. Not asserted, because it does not hold
 // (docs/findings.md): that the closed loop beats the open loop's ATE.
 #include <gtest/gtest.h>
 
@@ -45,6 +45,16 @@ TEST_F(RenderedLoop, TracksTheRenderedRoomWithinOnePercentOfThePath) {
   EXPECT_GE(tracked, 0.97);
   EXPECT_GE(s["loops_closed"].get<long>(), 1);
   EXPECT_LE(ate_percent, 1.0);
+
+  // --no-loop-closure closes none, appearance loops included: the output is the open loop.
+  o.out_dir = (dir_ / "open").string();
+  o.no_loop_closure = true;
+  ASSERT_EQ(run_slam(o), 0);
+  std::ifstream open_in(o.out_dir + "/summary.json");
+  const nlohmann::json open = nlohmann::json::parse(open_in);
+  EXPECT_EQ(open["loops_closed"].get<long>(), 0);
+  EXPECT_NEAR(open["ate"]["ate_rmse"].get<double>(), open["ate_open_loop"]["ate_rmse"].get<double>(),
+              1e-3 * open["ate_open_loop"]["ate_rmse"].get<double>());
 }
 
 }  // namespace

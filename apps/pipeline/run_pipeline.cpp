@@ -93,7 +93,10 @@ RunInputs open_run_inputs(const RunOptions& o) {
   if (in.video && o.gt_path.empty() && !in.vin.source->info().groundtruth_path.empty() && in.gt.empty())
     throw InputError(in.vin.source->info().groundtruth_path + ": no poses (an empty ground truth)");
   if (o.single_map) in.cfg.local.single_map = true;
-  if (o.no_loop_closure) in.cfg.global.max_candidates_per_submap = 0;
+  if (o.no_loop_closure) {
+    in.cfg.global.max_candidates_per_submap = 0;
+    in.cfg.global.appearance_loops = false;  // video inputs: descriptor candidates too
+  }
   return in;
 }
 
