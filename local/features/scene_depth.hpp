@@ -1,12 +1,12 @@
 #pragma once
-// The inverse depth a new feature should start at, read from the map the filter already holds.
+// The inverse depth a new feature should start at, read from what is known of the scene: the
+// known points of a start target, and optionally the map's determined features.
 //
-// A monocular map has no metric unit: its unit is whatever the start fixed. A fixed prior
-// ρ0 = 1 per unit therefore says something different in every scene and every submap, and it
-// is not harmless: on the synthetic loops (scenes 2.5–4.5 m away, about 1.2 units per metre)
-// the first submap's export, which keeps its features' priors, was 13–2 000× more confident
-// than its errors against the truth (docs/findings.md). A prior taken from the depths the map
-// already knows is in the map's own unit, so it means the same thing in every scene.
+// A fixed prior ρ0 = 1/m says nothing about the scene and is not harmless: on the synthetic
+// loops (points 2.5–4.5 m away) it made the camera's first motion 4× too short, and the first
+// submap's export, which keeps that start, was 13–2 000× more confident than its errors against
+// the truth. The start target's depth removed that (docs/findings.md). The map's own features
+// were measured too and made the open loops worse, so MapManagementOptions leaves them out.
 #include <vector>
 
 #include <Eigen/Core>
