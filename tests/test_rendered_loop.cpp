@@ -2,7 +2,8 @@
 // video front end: detection, warped-patch active search, 1-point RANSAC, submaps), evaluated
 // against the render's exact ground truth. Procedural textures, so the test does not depend on
 // ../shared. Asserted: ≥ 97 % of frames tracked, the return to the start closed as an
-// appearance loop, and ATE ≤ 1 % of the path with it; with --no-loop-closure, no loop. Not asserted, because it does not hold
+// appearance loop, and ATE ≤ 1 % of the path with it; the joined map no worse than the pose
+// graph; with --no-loop-closure, no loop. Not asserted, because it does not hold
 // (docs/findings.md): that the closed loop beats the open loop's ATE.
 #include <gtest/gtest.h>
 
@@ -45,6 +46,10 @@ TEST_F(RenderedLoop, TracksTheRenderedRoomWithinOnePercentOfThePath) {
   EXPECT_GE(tracked, 0.97);
   EXPECT_GE(s["loops_closed"].get<long>(), 1);
   EXPECT_LE(ate_percent, 1.0);
+  // The joined map, whose loop is a descriptor loop tied into it, is no worse than the pose
+  // graph's (0.14 against 0.25 % on 2026-12-22).
+  ASSERT_TRUE(s.contains("ate_joined"));
+  EXPECT_LE(s["ate_joined"]["ate_rmse"].get<double>(), s["ate"]["ate_rmse"].get<double>());
 
   // --no-loop-closure closes none, appearance loops included: the output is the open loop.
   o.out_dir = (dir_ / "open").string();

@@ -544,6 +544,50 @@ TEST(SubmapJoiningLoop, FreeEndOfTheLastSubmapIsItsFactorsBest) {
   }
 }
 
+// A loop whose shared points carry different ids in the two submaps (as a descriptor match
+// gives them): without ties the copies stay apart; tied, they meet and the bases are the join
+// by id's; one wrong tie, metres off, barely moves them (the Cauchy loss).
+TEST(SubmapJoiningLoop, TiesCloseALoopBetweenDifferentIds) {
+  const LoopScene scene = make_loop(20, 1.0, 6);
+  long loops = 0;
+  const Estimate start = pose_graph_estimate(scene, &loops);
+  const JoiningOptions o = without_scale_row();
+  const JoiningResult by_id = join_submaps(scene.submaps, start.bases, start.landmarks, o);
+  ASSERT_EQ(by_id.status, JoiningStatus::kConverged) << by_id.message;
+  // The last submap sees submap 0's points (ids 0…11) again: rename its copies.
+  std::vector<Submap> renamed = scene.submaps;
+  std::vector<LandmarkTie> ties;
+  for (SubmapFeature& f : renamed.back().features)
+    if (f.id < 100) {
+      ties.push_back({f.id, f.id + 100000, 0.02});
+      f.id += 100000;
+    }
+  ASSERT_EQ(ties.size(), 12u);
+  const JoiningResult open = join_submaps(renamed, start.bases, start.landmarks, o);
+  const JoiningResult tied = join_submaps(renamed, start.bases, start.landmarks, o, ties);
+  ASSERT_EQ(tied.status, JoiningStatus::kConverged) << tied.message;
+  const double e_id = errors_of(scene, by_id.bases, by_id.landmarks).position;
+  const double e_open = errors_of(scene, open.bases, start.landmarks).position;
+  const double e_tied = errors_of(scene, tied.bases, by_id.landmarks).position;
+  std::printf("  base RMS: by id %.4f, ids renamed %.4f, renamed and tied %.4f m\n", e_id, e_open, e_tied);
+  // Tied, the two copies of each point sit together and the bases are the join by id's.
+  double gap_open = 0.0, gap_tied = 0.0;
+  for (const LandmarkTie& t : ties) {
+    gap_open = std::max(gap_open, (open.landmarks.at(t.a) - open.landmarks.at(t.b)).norm());
+    gap_tied = std::max(gap_tied, (tied.landmarks.at(t.a) - tied.landmarks.at(t.b)).norm());
+  }
+  std::printf("  largest gap between tied copies: %.4f m untied, %.4f m tied\n", gap_open, gap_tied);
+  EXPECT_GT(gap_open, 2.0 * gap_tied);
+  EXPECT_NEAR(e_tied, e_id, 0.05 * e_id);
+  EXPECT_GT(std::abs(e_tied - e_open), 0.05 * e_open);
+  // A wrong tie between two points metres apart.
+  std::vector<LandmarkTie> with_wrong = ties;
+  with_wrong.push_back({100 * 10 + 3, 100000 + 5, 0.02});
+  const JoiningResult wrong = join_submaps(renamed, start.bases, start.landmarks, o, with_wrong);
+  ASSERT_EQ(wrong.status, JoiningStatus::kConverged) << wrong.message;
+  EXPECT_NEAR(errors_of(scene, wrong.bases, by_id.landmarks).position, e_tied, 0.05 * e_tied);
+}
+
 // --- 4. determinism and bad input -------------------------------------------------------
 
 TEST(SubmapJoiningLoop, BitIdenticalForTheSameInput) {

@@ -1,6 +1,8 @@
 #include "global/joining/submap_joining.hpp"
 
+#include <ceres/autodiff_cost_function.h>
 #include <ceres/covariance.h>
+#include <ceres/loss_function.h>
 #include <ceres/manifold.h>
 #include <ceres/problem.h>
 #include <ceres/solver.h>
@@ -392,9 +394,33 @@ const char* to_string(JoiningStatus status) {
   return "unknown";
 }
 
+namespace {
+
+// (X_a − X_b)/σ: one tie of LandmarkTie.
+struct TieResidual {
+  double inverse_sigma;
+  template <typename T>
+  bool operator()(const T* a, const T* b, T* r) const {
+    for (int k = 0; k < 3; ++k) r[k] = (a[k] - b[k]) * inverse_sigma;
+    return true;
+  }
+};
+
+void add_ties(const std::vector<LandmarkTie>& ties, JoiningProblem* P, ceres::Problem* problem) {
+  for (const LandmarkTie& t : ties) {
+    const auto a = P->landmark_index.find(t.a), b = P->landmark_index.find(t.b);
+    if (a == P->landmark_index.end() || b == P->landmark_index.end() || a->second == b->second || !(t.sigma > 0.0))
+      continue;
+    problem->AddResidualBlock(new ceres::AutoDiffCostFunction<TieResidual, 3, 3, 3>(new TieResidual{1.0 / t.sigma}),
+                              new ceres::CauchyLoss(1.0), P->landmarks[a->second].data(), P->landmarks[b->second].data());
+  }
+}
+
+}  // namespace
+
 JoiningResult join_submaps(const std::vector<Submap>& submaps, const std::map<long, Sim3>& initial_bases,
                            const std::map<long, Eigen::Vector3d>& initial_landmarks,
-                           const JoiningOptions& options) {
+                           const JoiningOptions& options, const std::vector<LandmarkTie>& ties) {
   const auto started = std::chrono::steady_clock::now();
   JoiningResult result;
   const auto finish = [&](JoiningStatus status, std::string message) {
@@ -422,6 +448,7 @@ JoiningResult join_submaps(const std::vector<Submap>& submaps, const std::map<lo
     publish(P, initial_bases, options, &result);
     return finish(JoiningStatus::kConverged, "no submap carries information: nothing to join");
   }
+  add_ties(ties, &P, &problem);
   BaseManifolds manifolds;
   set_base_freedom(options, &P, &manifolds, &problem, &result);
 

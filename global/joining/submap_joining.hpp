@@ -118,10 +118,18 @@ struct JoiningResult {
   std::vector<long> skipped_submap_ids;        // no initial base, bad shape or non-finite data
 };
 
+// Two landmarks (by feature id, after any relabelling) that a loop's descriptor match says are
+// one point, to within sigma (world units): a soft tie with a Cauchy loss, so that a pair the
+// exports disagree with loses its pull instead of bending the map.
+struct LandmarkTie {
+  long a = 0, b = 0;
+  double sigma = 0.0;
+};
+
 // The submaps' ids must be unique; each needs an initial base. Landmarks missing from
 // initial_landmarks start at T_W_B·X̂ of the first submap (input order) holding them.
 JoiningResult join_submaps(const std::vector<Submap>& submaps, const std::map<long, Sim3>& initial_bases,
                            const std::map<long, Eigen::Vector3d>& initial_landmarks,
-                           const JoiningOptions& options = {});
+                           const JoiningOptions& options = {}, const std::vector<LandmarkTie>& ties = {});
 
 }  // namespace srslam

@@ -317,9 +317,12 @@ LoopCandidateResult GlobalMapper::verify_candidate(const CandidateCorrespondence
   for (const int k : fit.inliers) {
     const auto& [old_column, new_column] = c.columns[static_cast<std::size_t>(k)];
     const long id = old.feature_ids[static_cast<std::size_t>(old_column)];
-    if (id == current.feature_ids[static_cast<std::size_t>(new_column)]) loop.inlier_ids.push_back(id);
+    const long new_id = current.feature_ids[static_cast<std::size_t>(new_column)];
+    if (id == new_id) loop.inlier_ids.push_back(id);
+    loop.inlier_pairs.emplace_back(id, new_id);
   }
   std::sort(loop.inlier_ids.begin(), loop.inlier_ids.end());
+  std::sort(loop.inlier_pairs.begin(), loop.inlier_pairs.end());
   loop.rms_error_m = fit.rms_error_m;
   loop.point_sigma_m = information.point_sigma_m;
   loops_.push_back(loop);

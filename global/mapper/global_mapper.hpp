@@ -128,6 +128,9 @@ struct LoopEdge {
   // The feature ids both submaps hold whose correspondence the fit kept (ascending): the
   // copies a join may take as one landmark. A shared id the fit threw out is a wrong match.
   std::vector<long> inlier_ids;
+  // Every correspondence the fit kept, as (id in the old submap, id in the new one), ascending;
+  // a descriptor match pairs two different ids.
+  std::vector<std::pair<long, long>> inlier_pairs;
   double rms_error_m = 0.0;
   double point_sigma_m = 0.0;
   bool rejected = false;  // by the χ² gate, in this or a later solve

@@ -130,9 +130,35 @@ const JoinedMap& SubmapJoiner::join(const GlobalMapper& mapper) {
       original[k].push_back(submaps_[k].features[q].id);
       submaps_[k].features[q].id = labels.label[k][q];
     }
+  // Descriptor pairs of accepted loops (the appearance loops of video): two ids, so not one
+  // landmark, but a soft tie between the two landmarks they were labelled into. Merged outright
+  // they bent the map (docs/findings.md); tied with a Cauchy loss, the pairs the exports
+  // disagree with lose their pull.
+  std::vector<LandmarkTie> ties;
+  std::map<long, std::size_t> arrival;
+  for (std::size_t k = 0; k < submaps_.size(); ++k) arrival.emplace(submaps_[k].id, k);
+  const auto label_of = [&](long submap, long id) -> long {
+    const auto k = arrival.find(submap);
+    if (k == arrival.end()) return -1;
+    const auto& features = submaps_[k->second].features;
+    for (std::size_t q = 0; q < features.size(); ++q)
+      if (features[q].id == id) return labels.label[k->second][q];
+    return -1;
+  };
+  for (const LoopEdge& e : loops) {
+    const auto T_old = mapper.base_pose(e.old_id);
+    if (!T_old) continue;
+    for (const auto& [x, y] : e.inlier_pairs) {
+      if (x == y) continue;
+      const long a = label_of(e.old_id, x), b = label_of(e.new_id, y);
+      // The loop edge's own per-point σ (global/mapper/edge_information.hpp), in the old
+      // submap's units, carried into the world by its base's scale.
+      if (a >= 0 && b >= 0 && a != b) ties.push_back({a, b, e.point_sigma_m * T_old->scale()});
+    }
+  }
   JoiningResult result;
   try {
-    result = join_submaps(submaps_, initial_bases, initial_landmarks, options_);
+    result = join_submaps(submaps_, initial_bases, initial_landmarks, options_, ties);
   } catch (const std::exception& e) {
     result = JoiningResult();
     result.status = JoiningStatus::kSolverFailure;

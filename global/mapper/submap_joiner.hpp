@@ -13,7 +13,8 @@
 // submaps are linked by odometry (the hand-off shares features by construction), or by a loop
 // edge that was accepted and not later rejected by the χ² gate and the id is one of the edge's
 // RANSAC inliers (a shared id the fit threw out is a wrong match, which would bend the joined
-// map); the relation is closed transitively. Other copies become landmarks of their own (relabelled for the solve, reported
+// map); the relation is closed transitively. A loop found by descriptors pairs two different
+// ids; each inlier pair becomes a soft tie between their two landmarks (LandmarkTie). Other copies become landmarks of their own (relabelled for the solve, reported
 // under their original id). With every loop verified, this is the plain join by id.
 //
 // Failure is an event: a solve whose status is not usable (or that throws) is counted, its
