@@ -46,10 +46,19 @@ TEST_F(RenderedLoop, TracksTheRenderedRoomWithinOnePercentOfThePath) {
   EXPECT_GE(tracked, 0.97);
   EXPECT_GE(s["loops_closed"].get<long>(), 1);
   EXPECT_LE(ate_percent, 1.0);
-  // The joined map, whose loop is a descriptor loop tied into it, is no worse than the pose
-  // graph's (0.14 against 0.25 % on 2026-12-22).
+  // The joined map is no worse than the pose graph's, with its descriptor loop tied into it or
+  // not (2026-12-22: 0.142 and 0.135 against 0.25 %).
   ASSERT_TRUE(s.contains("ate_joined"));
   EXPECT_LE(s["ate_joined"]["ate_rmse"].get<double>(), s["ate"]["ate_rmse"].get<double>());
+  const std::string tied_config = (dir_ / "tied.yaml").string();
+  std::ofstream(tied_config) << "%YAML:1.0\n---\njoining:\n  tie_descriptor_pairs: true\n";
+  o.config_path = tied_config;
+  o.out_dir = (dir_ / "tied").string();
+  ASSERT_EQ(run_slam(o), 0);
+  std::ifstream tied_in(o.out_dir + "/summary.json");
+  const nlohmann::json tied = nlohmann::json::parse(tied_in);
+  EXPECT_LE(tied["ate_joined"]["ate_rmse"].get<double>(), tied["ate"]["ate_rmse"].get<double>());
+  o.config_path.clear();
 
   // --no-loop-closure closes none, appearance loops included: the output is the open loop.
   o.out_dir = (dir_ / "open").string();

@@ -242,6 +242,8 @@ std::vector<Setting> global_layer_settings() {
       setting("joining.handoff_log_scale_sigma", "joining_handoff_log_scale_sigma",
               SRSLAM_FIELD(joining.handoff_log_scale_sigma),
               "sigma of the hand-off's relative log scale (unitless); <= 0: the relative scale left free"),
+      setting("joining.tie_descriptor_pairs", "", SRSLAM_FIELD(joining.tie_descriptor_pairs),
+              "true: each descriptor pair of an accepted loop (video) ties its two landmarks in the join; false: such loops give the join nothing (its solve is faster)"),
       setting("output.from_joining", "outputs_from_joining", SRSLAM_FIELD(outputs_from_joining),
               "true: trajectory.txt and map.ply from the final join; false: from the pose graph"),
   };

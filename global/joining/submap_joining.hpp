@@ -72,6 +72,11 @@ struct JoiningOptions {
   // inverse-depth prior came from the scene, its over-confident export needed 0.02. ≤ 0: no
   // row, the relative scale left to the shared landmarks and velocities.
   double handoff_log_scale_sigma = 0.005;
+  // The joiner (global/mapper/submap_joiner.hpp) ties the landmarks of each descriptor pair of
+  // an accepted loop (LandmarkTie). Off by default: on the 6000-frame rendered loop it took the
+  // joined ATE from 0.121 to 0.009 % but the final join from 2.9 to 16.6 s, 48 % of the run
+  // (docs/findings.md), and the outputs are the pose graph's.
+  bool tie_descriptor_pairs = false;
   // The gauge of the part holding this id; other parts keep their lowest id. Default: lowest.
   std::optional<long> fixed_base;
   // Landmark covariances from ceres::Covariance (sparse QR) at the solution.

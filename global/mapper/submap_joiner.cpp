@@ -146,6 +146,7 @@ const JoinedMap& SubmapJoiner::join(const GlobalMapper& mapper) {
     return -1;
   };
   for (const LoopEdge& e : loops) {
+    if (!options_.tie_descriptor_pairs) break;
     const auto T_old = mapper.base_pose(e.old_id);
     if (!T_old) continue;
     for (const auto& [x, y] : e.inlier_pairs) {
