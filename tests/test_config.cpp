@@ -343,7 +343,7 @@ TEST_F(RunConfig, PrintedFileCommentsEveryKeyAndHasNoTestHook) {
     }
     previous = line;
   }
-  EXPECT_EQ(keys, 49);
+  EXPECT_EQ(keys, 50);
   for (const char* hook : {"fault_", "faults", "inject", "failure", "nan_"}) EXPECT_EQ(text.find(hook), std::string::npos) << hook;
 }
 

@@ -46,9 +46,12 @@ TEST_F(RenderedLoop, TracksTheRenderedRoomWithinOnePercentOfThePath) {
   EXPECT_GE(tracked, 0.97);
   EXPECT_GE(s["loops_closed"].get<long>(), 1);
   EXPECT_LE(ate_percent, 1.0);
-  // The joined map is no worse than the pose graph's, with its descriptor loop tied into it or
-  // not (2026-12-22: 0.142 and 0.135 against 0.25 %).
+  // The joined map is no worse than the pose graph's, with its descriptor loop as a base edge
+  // (the default) or tied into it (2026-12-22: 0.159 and 0.142 against 0.25 %).
   ASSERT_TRUE(s.contains("ate_joined"));
+  std::printf("joined %.3f %% (%ld base edges)\n", s["ate_joined"]["ate_percent_of_path"].get<double>(),
+              s["joining"]["base_edges"].get<long>());
+  EXPECT_EQ(s["joining"]["base_edges"].get<long>(), s["loops_closed"].get<long>());
   EXPECT_LE(s["ate_joined"]["ate_rmse"].get<double>(), s["ate"]["ate_rmse"].get<double>());
   const std::string tied_config = (dir_ / "tied.yaml").string();
   std::ofstream(tied_config) << "%YAML:1.0\n---\njoining:\n  tie_descriptor_pairs: true\n";
@@ -58,6 +61,7 @@ TEST_F(RenderedLoop, TracksTheRenderedRoomWithinOnePercentOfThePath) {
   std::ifstream tied_in(o.out_dir + "/summary.json");
   const nlohmann::json tied = nlohmann::json::parse(tied_in);
   EXPECT_LE(tied["ate_joined"]["ate_rmse"].get<double>(), tied["ate"]["ate_rmse"].get<double>());
+  EXPECT_EQ(tied["joining"]["base_edges"].get<long>(), 0);  // the tied loop is not also an edge
   o.config_path.clear();
 
   // --no-loop-closure closes none, appearance loops included: the output is the open loop.

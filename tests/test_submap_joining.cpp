@@ -588,6 +588,60 @@ TEST(SubmapJoiningLoop, TiesCloseALoopBetweenDifferentIds) {
   EXPECT_NEAR(errors_of(scene, wrong.bases, by_id.landmarks).position, e_tied, 0.05 * e_tied);
 }
 
+// The same renamed loop closed by the pose graph's own loop edge between the two bases
+// (BaseEdge), as the join takes a descriptor loop by default: the loop closes, the edge's χ²
+// at the solution passes the pose graph's gate, and an edge naming no submap of the problem is
+// skipped and counted, leaving the solve as it was without it.
+TEST(SubmapJoiningLoop, BaseEdgeClosesALoopBetweenDifferentIds) {
+  const LoopScene scene = make_loop(20, 1.0, 6);
+  GlobalMapper mapper;
+  for (const Submap& s : scene.submaps) mapper.add_submap(s);
+  const std::vector<LoopEdge> loops = mapper.accepted_loop_edges();
+  // Submap 19 sees submap 0's points, which submap 1 also holds (its hand-off): two loops.
+  ASSERT_EQ(loops.size(), 2u);
+  long closed = 0;
+  const Estimate start = pose_graph_estimate(scene, &closed);
+  const JoiningOptions o = without_scale_row();
+  std::vector<Submap> renamed = scene.submaps;
+  for (SubmapFeature& f : renamed.back().features)
+    if (f.id < 100) f.id += 100000;
+  std::vector<BaseEdge> edge;
+  for (const LoopEdge& e : loops) edge.push_back({e.old_id, e.new_id, e.T_old_new, e.sqrt_information});
+  const JoiningResult open = join_submaps(renamed, start.bases, start.landmarks, o);
+  const JoiningResult closed_by_edge = join_submaps(renamed, start.bases, start.landmarks, o, {}, edge);
+  ASSERT_EQ(closed_by_edge.status, JoiningStatus::kConverged) << closed_by_edge.message;
+  EXPECT_EQ(closed_by_edge.base_edges, 2);
+  ASSERT_EQ(closed_by_edge.base_edge_chi2.size(), 2u);
+  const double e_open = errors_of(scene, open.bases, start.landmarks).position;
+  const double e_edge = errors_of(scene, closed_by_edge.bases, start.landmarks).position;
+  const double e_graph = errors_of(scene, start.bases, start.landmarks).position;
+  std::printf("  base RMS: pose graph %.4f, ids renamed %.4f, renamed with the loop edge %.4f m; edge χ² %.2f\n",
+              e_graph, e_open, e_edge, closed_by_edge.base_edge_chi2[0].chi2);
+  double gap_open = 0.0, gap_edge = 0.0;
+  for (long id = 0; id < 12; ++id) {
+    gap_open = std::max(gap_open, (open.landmarks.at(id) - open.landmarks.at(id + 100000)).norm());
+    gap_edge = std::max(gap_edge, (closed_by_edge.landmarks.at(id) - closed_by_edge.landmarks.at(id + 100000)).norm());
+  }
+  std::printf("  largest gap between the two copies of a point: %.4f m open, %.4f m with the edge\n", gap_open, gap_edge);
+  EXPECT_GT(gap_open, 2.0 * gap_edge);
+  EXPECT_LT(e_edge, e_graph);
+  for (const JoiningResult::BaseEdgeChi2& c : closed_by_edge.base_edge_chi2)
+    EXPECT_LT(c.chi2, 18.48);  // χ²₇(0.99), the pose graph's gate
+  // Against a wrong edge (the loop's relative pose a metre off) the χ² tells.
+  std::vector<BaseEdge> wrong = edge;
+  wrong[0].T_from_to = Sim3(SO3(), Eigen::Vector3d(1.0, 0.0, 0.0), 1.0) * wrong[0].T_from_to;
+  const JoiningResult bent = join_submaps(renamed, start.bases, start.landmarks, o, {}, wrong);
+  ASSERT_EQ(bent.base_edge_chi2.size(), 2u);
+  EXPECT_GT(bent.base_edge_chi2[0].chi2, 10.0 * closed_by_edge.base_edge_chi2[0].chi2);
+  std::vector<BaseEdge> unknown{edge[0]};
+  unknown[0].to_id = 999;
+  const JoiningResult skipped = join_submaps(renamed, start.bases, start.landmarks, o, {}, unknown);
+  EXPECT_EQ(skipped.base_edges, 0);
+  EXPECT_EQ(skipped.base_edges_skipped, 1);
+  for (const auto& [id, T] : open.bases)
+    EXPECT_EQ(max_abs_diff(skipped.bases.at(id).translation(), T.translation()), 0.0) << id;
+}
+
 // --- 4. determinism and bad input -------------------------------------------------------
 
 TEST(SubmapJoiningLoop, BitIdenticalForTheSameInput) {

@@ -243,7 +243,9 @@ std::vector<Setting> global_layer_settings() {
               SRSLAM_FIELD(joining.handoff_log_scale_sigma),
               "sigma of the hand-off's relative log scale (unitless); <= 0: the relative scale left free"),
       setting("joining.tie_descriptor_pairs", "", SRSLAM_FIELD(joining.tie_descriptor_pairs),
-              "true: each descriptor pair of an accepted loop (video) ties its two landmarks in the join; false: such loops give the join nothing (its solve is faster)"),
+              "true: each descriptor pair of an accepted loop (video) ties its two landmarks in the join (a slower solve); false: such a loop enters as a base edge (joining.edges_for_descriptor_loops)"),
+      setting("joining.edges_for_descriptor_loops", "", SRSLAM_FIELD(joining.edges_for_descriptor_loops),
+              "true: an accepted loop that no shared feature id carries (and whose pairs are not tied) enters the join as its pose-graph edge between the two bases; false: such loops give the join nothing"),
       setting("output.from_joining", "outputs_from_joining", SRSLAM_FIELD(outputs_from_joining),
               "true: trajectory.txt and map.ply from the final join; false: from the pose graph"),
   };

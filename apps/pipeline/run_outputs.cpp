@@ -221,6 +221,11 @@ nlohmann::json joining_json(const SubmapJoinerStats& stats, const JoinedMap& joi
   for (const auto& [id, c] : jr.submap_chi2)
     chi2.push_back({{"submap", id}, {"chi2", c}, {"rows", joined.submap_rows.count(id) ? joined.submap_rows.at(id) : 0}});
   j["submap_chi2"] = chi2;
+  j["base_edges"] = jr.base_edges;
+  nlohmann::json edges = nlohmann::json::array();
+  for (const JoiningResult::BaseEdgeChi2& e : jr.base_edge_chi2)
+    edges.push_back({{"from", e.from_id}, {"to", e.to_id}, {"chi2", e.chi2}});
+  j["base_edge_chi2"] = edges;
   return j;
 }
 

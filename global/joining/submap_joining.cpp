@@ -51,6 +51,8 @@ bool check_options(const JoiningOptions& o, std::string* why) {
   if (!std::isfinite(o.handoff_log_scale_sigma)) return bad("handoff_log_scale_sigma must be finite");
   for (const double t : {o.function_tolerance, o.parameter_tolerance, o.gradient_tolerance})
     if (!(t >= 0.0) || !std::isfinite(t)) return bad("tolerances must be finite and ≥ 0");
+  if (!(o.base_edge_loss_sigmas > 0.0) || !std::isfinite(o.base_edge_loss_sigmas))
+    return bad("base_edge_loss_sigmas must be finite and > 0");
   return true;
 }
 
@@ -177,11 +179,33 @@ void collect_landmarks(const std::map<long, Eigen::Vector3d>& initial_landmarks,
   }
 }
 
-// Gauge parts: bases tied by an end pose or a shared landmark.
-void choose_gauge(const JoiningOptions& options, JoiningProblem* P) {
+// The base edges whose two ends are distinct bases of the problem, as index pairs.
+std::vector<std::pair<std::size_t, std::size_t>> edge_ends(const std::vector<BaseEdge>& edges,
+                                                           const JoiningProblem& P) {
+  std::vector<std::pair<std::size_t, std::size_t>> ends;
+  for (const BaseEdge& e : edges) {
+    const auto a = P.index_of.find(e.from_id), b = P.index_of.find(e.to_id);
+    const bool valid = e.T_from_to.translation().allFinite() && e.T_from_to.rotation().matrix().allFinite() &&
+                       e.T_from_to.scale() > 0.0 && e.sqrt_information.allFinite();
+    if (a == P.index_of.end() || b == P.index_of.end() || a->second == b->second || !valid)
+      ends.emplace_back(kNone, kNone);
+    else
+      ends.emplace_back(a->second, b->second);
+  }
+  return ends;
+}
+
+// Gauge parts: bases tied by an end pose, a shared landmark or a base edge.
+void choose_gauge(const JoiningOptions& options, const std::vector<std::pair<std::size_t, std::size_t>>& edges,
+                  JoiningProblem* P) {
   const std::vector<const Submap*>& used = P->used;
   DisjointSets parts(used.size());
   P->in_problem.assign(used.size(), false);
+  for (const auto& [a, b] : edges) {
+    if (a == kNone) continue;
+    parts.join(a, b);
+    P->in_problem[a] = P->in_problem[b] = true;
+  }
   for (std::size_t k = 0; k < used.size(); ++k) {
     if (!P->contributes(k)) continue;
     P->in_problem[k] = true;
@@ -210,14 +234,16 @@ void choose_gauge(const JoiningOptions& options, JoiningProblem* P) {
 
 bool build_joining_problem(const std::vector<Submap>& submaps, const std::map<long, Sim3>& initial_bases,
                            const std::map<long, Eigen::Vector3d>& initial_landmarks, const JoiningOptions& options,
-                           JoiningProblem* P, JoiningResult* result) {
+                           const std::vector<BaseEdge>& base_edges, JoiningProblem* P,
+                           std::vector<std::pair<std::size_t, std::size_t>>* edges, JoiningResult* result) {
   select_submaps(submaps, initial_bases, P, result);
   if (P->used.empty()) return false;
   link_submaps(P, result);
   link_velocities(P, result);
   make_factors(P);
   collect_landmarks(initial_landmarks, P, result);
-  choose_gauge(options, P);
+  *edges = edge_ends(base_edges, *P);
+  choose_gauge(options, *edges, P);
   return true;
 }
 
@@ -416,11 +442,42 @@ void add_ties(const std::vector<LandmarkTie>& ties, JoiningProblem* P, ceres::Pr
   }
 }
 
+// Each base edge as a pose-graph loop: L·Log(Z⁻¹·T_from⁻¹·T_to) with a Huber loss.
+std::vector<std::pair<std::size_t, ceres::ResidualBlockId>> add_base_edges(
+    const std::vector<BaseEdge>& edges, const std::vector<std::pair<std::size_t, std::size_t>>& ends,
+    const JoiningOptions& options, JoiningProblem* P, ceres::Problem* problem, JoiningResult* result) {
+  std::vector<std::pair<std::size_t, ceres::ResidualBlockId>> ids;
+  for (std::size_t e = 0; e < edges.size(); ++e) {
+    const auto [a, b] = ends[e];
+    if (a == kNone) {
+      ++result->base_edges_skipped;
+      continue;
+    }
+    ids.emplace_back(e, problem->AddResidualBlock(
+                            Sim3RelativePoseCost::Create(edges[e].T_from_to, edges[e].sqrt_information),
+                            new ceres::HuberLoss(options.base_edge_loss_sigmas), P->bases[a].data(),
+                            P->bases[b].data()));
+    ++result->base_edges;
+  }
+  return ids;
+}
+
+void record_base_edge_chi2(const std::vector<BaseEdge>& edges,
+                           const std::vector<std::pair<std::size_t, ceres::ResidualBlockId>>& ids,
+                           ceres::Problem* problem, JoiningResult* result) {
+  for (const auto& [e, rid] : ids) {
+    double cost = 0.0;
+    if (problem->EvaluateResidualBlock(rid, false, &cost, nullptr, nullptr))
+      result->base_edge_chi2.push_back({edges[e].from_id, edges[e].to_id, 2.0 * cost});
+  }
+}
+
 }  // namespace
 
 JoiningResult join_submaps(const std::vector<Submap>& submaps, const std::map<long, Sim3>& initial_bases,
                            const std::map<long, Eigen::Vector3d>& initial_landmarks,
-                           const JoiningOptions& options, const std::vector<LandmarkTie>& ties) {
+                           const JoiningOptions& options, const std::vector<LandmarkTie>& ties,
+                           const std::vector<BaseEdge>& base_edges) {
   const auto started = std::chrono::steady_clock::now();
   JoiningResult result;
   const auto finish = [&](JoiningStatus status, std::string message) {
@@ -436,7 +493,9 @@ JoiningResult join_submaps(const std::vector<Submap>& submaps, const std::map<lo
   if (!solver_options.IsValid(&why)) return finish(JoiningStatus::kInvalidInput, why);
 
   JoiningProblem P;
-  if (!build_joining_problem(submaps, initial_bases, initial_landmarks, options, &P, &result))
+  std::vector<std::pair<std::size_t, std::size_t>> edge_index;
+  if (!build_joining_problem(submaps, initial_bases, initial_landmarks, options, base_edges, &P, &edge_index,
+                             &result))
     return finish(JoiningStatus::kInvalidInput, "no usable submap");
 
   ceres::Problem::Options problem_options;
@@ -449,6 +508,8 @@ JoiningResult join_submaps(const std::vector<Submap>& submaps, const std::map<lo
     return finish(JoiningStatus::kConverged, "no submap carries information: nothing to join");
   }
   add_ties(ties, &P, &problem);
+  const std::vector<std::pair<std::size_t, ceres::ResidualBlockId>> edge_ids =
+      add_base_edges(base_edges, edge_index, options, &P, &problem, &result);
   BaseManifolds manifolds;
   set_base_freedom(options, &P, &manifolds, &problem, &result);
 
@@ -456,6 +517,7 @@ JoiningResult join_submaps(const std::vector<Submap>& submaps, const std::map<lo
   publish(P, initial_bases, options, &result);
   if (!summary.IsSolutionUsable()) return finish(JoiningStatus::kSolverFailure, summary.message);
   record_chi2(residual_ids, &problem, &result);
+  record_base_edge_chi2(base_edges, edge_ids, &problem, &result);
   estimate_free_ends(options, solver_options, P, &result);
   const std::string covariance_message = landmark_covariances(options, P, &problem, &result);
   const bool converged = summary.termination_type == ceres::CONVERGENCE;

@@ -20,10 +20,11 @@
 // end-pose columns are marginalised out of RᵀR first, and only the feature part is used.
 // Velocity columns without a partner in the problem are marginalised like the end pose.
 //
-// Loops need no terms of their own: a verified loop means two submaps observed the same
-// feature ids, and those are one landmark variable here, so every accepted loop edge of the
+// Loops by shared ids need no terms of their own: a verified loop means two submaps observed
+// the same feature ids, and those are one landmark variable here, so such a loop edge of the
 // pose graph is already implied by the features (and a rejected one cannot bend anything
-// beyond what its shared ids say). Which copies of an id are the same landmark is the caller's
+// beyond what its shared ids say). A loop between different ids (descriptor matches on video)
+// comes as a BaseEdge, the pose graph's own edge between the two bases, or as LandmarkTies. Which copies of an id are the same landmark is the caller's
 // decision: `srslam run` relabels copies that no accepted link ties together
 // (global/mapper/submap_joiner.hpp), so only verified loops close through the ids.
 //
@@ -73,10 +74,17 @@ struct JoiningOptions {
   // row, the relative scale left to the shared landmarks and velocities.
   double handoff_log_scale_sigma = 0.005;
   // The joiner (global/mapper/submap_joiner.hpp) ties the landmarks of each descriptor pair of
-  // an accepted loop (LandmarkTie). Off by default: on the 6000-frame rendered loop it took the
-  // joined ATE from 0.121 to 0.009 % but the final join from 2.9 to 16.6 s, 48 % of the run
-  // (docs/findings.md), and the outputs are the pose graph's.
+  // an accepted loop (LandmarkTie) instead of taking its base edge. Off by default: on the
+  // 6000-frame rendered loop it gives 0.009 % against the edges' 0.011 %, but the final join
+  // takes 16.6 s against 1.8 s, 48 % of the run (docs/findings.md).
   bool tie_descriptor_pairs = false;
+  // A loop that no shared id carries (a descriptor loop, unless its pairs are tied) enters the
+  // join as its pose-graph edge between the two bases (BaseEdge), so that the join closes the
+  // loops the pose graph closes. The edge only links two bases: the solve costs what it costs
+  // without the loop, where ties join the landmarks of both ends and fill the factorisation.
+  bool edges_for_descriptor_loops = true;
+  // Where a base edge's Huber loss leaves the quadratic, in whitened units, as in the pose graph.
+  double base_edge_loss_sigmas = 4.0;
   // The gauge of the part holding this id; other parts keep their lowest id. Default: lowest.
   std::optional<long> fixed_base;
   // Landmark covariances from ceres::Covariance (sparse QR) at the solution.
@@ -109,6 +117,13 @@ struct JoiningResult {
   // Per submap, |R·e|² at the solution (its residual's dimension is the row count of the
   // factor that was used).
   std::map<long, double> submap_chi2;
+  // Per base edge in the problem (input order), |L·r|² at the solution, the loss not applied:
+  // a loop the join would not close shows here, as it would in the pose graph's χ² gate.
+  struct BaseEdgeChi2 {
+    long from_id = 0, to_id = 0;
+    double chi2 = 0.0;
+  };
+  std::vector<BaseEdgeChi2> base_edge_chi2;
 
   int iterations = 0;        // LM steps after the initial evaluation
   double initial_cost = 0.0; // Ceres cost ½Σ|R·e|²
@@ -120,6 +135,8 @@ struct JoiningResult {
   long velocity_links = 0;         // hand-offs whose velocity is a shared variable
   long ambiguous_links = 0;        // a second submap naming the same previous_id (ignored link)
   long landmarks_initialised_from_submap = 0;  // no (finite) initial landmark was given
+  long base_edges = 0;          // base edges in the problem
+  long base_edges_skipped = 0;  // an end not in the problem, both ends one base, or not finite
   std::vector<long> skipped_submap_ids;        // no initial base, bad shape or non-finite data
 };
 
@@ -131,10 +148,20 @@ struct LandmarkTie {
   double sigma = 0.0;
 };
 
+// A relative Sim3 between two bases, T_from⁻¹·T_to ≈ T_from_to, with the residual and the
+// square-root information of a pose-graph edge (global/graph/sim3_pose_graph.hpp): how a loop
+// that pairs different ids (appearance matches on video) closes in the join.
+struct BaseEdge {
+  long from_id = 0, to_id = 0;
+  Sim3 T_from_to;
+  Matrix7d sqrt_information = Matrix7d::Identity();
+};
+
 // The submaps' ids must be unique; each needs an initial base. Landmarks missing from
 // initial_landmarks start at T_W_B·X̂ of the first submap (input order) holding them.
 JoiningResult join_submaps(const std::vector<Submap>& submaps, const std::map<long, Sim3>& initial_bases,
                            const std::map<long, Eigen::Vector3d>& initial_landmarks,
-                           const JoiningOptions& options = {}, const std::vector<LandmarkTie>& ties = {});
+                           const JoiningOptions& options = {}, const std::vector<LandmarkTie>& ties = {},
+                           const std::vector<BaseEdge>& base_edges = {});
 
 }  // namespace srslam

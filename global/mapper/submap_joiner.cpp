@@ -157,9 +157,17 @@ const JoinedMap& SubmapJoiner::join(const GlobalMapper& mapper) {
       if (a >= 0 && b >= 0 && a != b) ties.push_back({a, b, e.point_sigma_m * T_old->scale()});
     }
   }
+  // A loop that no shared id carries and whose pairs are not tied would give the join nothing:
+  // it enters as its own pose-graph edge between the two bases.
+  std::vector<BaseEdge> base_edges;
+  for (const LoopEdge& e : loops) {
+    if (!options_.edges_for_descriptor_loops || !e.inlier_ids.empty()) continue;
+    if (options_.tie_descriptor_pairs && !e.inlier_pairs.empty()) continue;
+    base_edges.push_back({e.old_id, e.new_id, e.T_old_new, e.sqrt_information});
+  }
   JoiningResult result;
   try {
-    result = join_submaps(submaps_, initial_bases, initial_landmarks, options_, ties);
+    result = join_submaps(submaps_, initial_bases, initial_landmarks, options_, ties, base_edges);
   } catch (const std::exception& e) {
     result = JoiningResult();
     result.status = JoiningStatus::kSolverFailure;
