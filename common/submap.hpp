@@ -49,10 +49,17 @@ struct SubmapAppearance {
   int descriptor_bytes = 32;
 };
 
+// One pixel the local layer measured a feature at, as observed (distorted, OpenCV convention):
+// a match the filter's update used, or the pixel a feature started from.
+struct SubmapObservation {
+  long id = 0;
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
+};
+
 struct Submap {
   // 2: run counters; 3: the hand-off velocities in the export (exports_*_velocity);
-  // 4: end_pose_sqrt_information
-  static constexpr uint32_t kFormatVersion = 4;
+  // 4: end_pose_sqrt_information; 5: frame_observations (format 4 still reads, without them)
+  static constexpr uint32_t kFormatVersion = 5;
 
   long id = 0;                   // also the id of its base
   long previous_id = -1;         // odometry link; -1 for the first one or after a lost track
@@ -103,6 +110,9 @@ struct Submap {
   SubmapHandoff handoff;
   SubmapRunCounters run_counters;
   SubmapAppearance appearance;
+  // Per covered frame, in frame_poses_base's order, what the filter measured there (the known
+  // reference points left out): what an offline bundle adjustment (srslam refine) reads.
+  std::vector<std::vector<SubmapObservation>> frame_observations;
 };
 
 }  // namespace srslam

@@ -233,12 +233,23 @@ void write_payload(Writer& w, const Submap& s) {
   w.count(a.descriptors.size());
   w.bytes(a.descriptors.data(), a.descriptors.size());
   w.i64(a.descriptor_bytes);
+
+  w.count(s.frame_observations.size());
+  for (const std::vector<SubmapObservation>& frame : s.frame_observations) {
+    w.count(frame.size());
+    for (const SubmapObservation& o : frame) {
+      w.i64(o.id);
+      w.f64s(o.pixel.data(), 2);
+    }
+  }
 }
 
 constexpr size_t kPoseBytes = 12 * 8;
 constexpr size_t kFeatureBytes = 8 + 3 * 8 + 1;
+constexpr size_t kObservationBytes = 8 + 2 * 8;
+constexpr uint32_t kOldestReadableVersion = 4;
 
-Submap read_payload(Reader& r) {
+Submap read_payload(Reader& r, uint32_t version) {
   Submap s;
   s.id = r.i64("id");
   s.previous_id = r.i64("previous_id");
@@ -296,6 +307,17 @@ Submap read_payload(Reader& r) {
     r.fail("appearance.descriptor_bytes", std::to_string(descriptor_bytes) + " is out of range");
   a.descriptor_bytes = static_cast<int>(descriptor_bytes);
 
+  if (version >= 5) {
+    s.frame_observations.resize(r.count("frame_observations", 8));
+    for (std::vector<SubmapObservation>& frame : s.frame_observations) {
+      frame.resize(r.count("frame_observations", kObservationBytes));
+      for (SubmapObservation& o : frame) {
+        o.id = r.i64("frame_observations");
+        r.f64s("frame_observations", o.pixel.data(), 2);
+      }
+    }
+  }
+
   if (r.left() != 0)
     r.fail("end", std::to_string(r.left()) + " unexpected bytes after the last field");
   return s;
@@ -337,9 +359,9 @@ Submap deserialize_submap(const std::string& bytes, const std::string& source_na
   if (size < sizeof kMagic + 4)
     fail("truncated (" + std::to_string(size) + " bytes, shorter than the header)");
   const uint32_t version = read_u32(bytes, sizeof kMagic);
-  if (version != Submap::kFormatVersion)
-    fail("unsupported format version " + std::to_string(version) + " (this build reads version " +
-         std::to_string(Submap::kFormatVersion) + ")");
+  if (version < kOldestReadableVersion || version > Submap::kFormatVersion)
+    fail("unsupported format version " + std::to_string(version) + " (this build reads versions " +
+         std::to_string(kOldestReadableVersion) + " to " + std::to_string(Submap::kFormatVersion) + ")");
   if (size < kHeaderBytes + kChecksumBytes)
     fail("truncated (" + std::to_string(size) + " bytes, shorter than header and checksum)");
   const uint64_t announced = read_u64(bytes, kHeaderBytes - 8);
@@ -355,7 +377,7 @@ Submap deserialize_submap(const std::string& bytes, const std::string& source_na
   // Past the checksum a bad field means a writer bug or a deliberate edit, not a disk
   // accident; it is still reported, never trusted.
   Reader reader(bytes, kHeaderBytes, kHeaderBytes + present, source_name);
-  return read_payload(reader);
+  return read_payload(reader, version);
 }
 
 void write_submap(const std::string& path, const Submap& submap) {

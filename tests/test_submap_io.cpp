@@ -110,6 +110,14 @@ Submap random_submap(uint64_t seed) {
     s.appearance.feature_ids.push_back(any_long());
     for (int b = 0; b < 32; ++b) s.appearance.descriptors.push_back(static_cast<uint8_t>(rng()));
   }
+  s.frame_observations.resize(small(6));
+  for (std::vector<SubmapObservation>& frame : s.frame_observations)
+    for (int i = small(5); i > 0; --i) {
+      SubmapObservation o;
+      o.id = any_long();
+      fill(o.pixel, rng);
+      frame.push_back(o);
+    }
   return s;
 }
 
@@ -166,6 +174,14 @@ void expect_identical(const Submap& a, const Submap& b) {
   EXPECT_EQ(a.appearance.feature_ids, b.appearance.feature_ids);
   EXPECT_EQ(a.appearance.descriptors, b.appearance.descriptors);
   EXPECT_EQ(a.appearance.descriptor_bytes, b.appearance.descriptor_bytes);
+  ASSERT_EQ(a.frame_observations.size(), b.frame_observations.size());
+  for (size_t f = 0; f < a.frame_observations.size(); ++f) {
+    ASSERT_EQ(a.frame_observations[f].size(), b.frame_observations[f].size()) << f;
+    for (size_t i = 0; i < a.frame_observations[f].size(); ++i) {
+      EXPECT_EQ(a.frame_observations[f][i].id, b.frame_observations[f][i].id);
+      EXPECT_TRUE(same_matrix(a.frame_observations[f][i].pixel, b.frame_observations[f][i].pixel));
+    }
+  }
   EXPECT_EQ(a.run_counters.frames_tracked, b.run_counters.frames_tracked);
   EXPECT_EQ(a.run_counters.numerical_recoveries, b.run_counters.numerical_recoveries);
   EXPECT_EQ(a.run_counters.max_state_dim, b.run_counters.max_state_dim);
@@ -272,7 +288,11 @@ TEST_F(SubmapIo, EveryFlippedByteIsReported) {
         write_text("submap_000007.bin", bad);
         EXPECT_EQ(input_error_of([&] { read_submap(file); }), message);
       }
+      // A version flipped to an older readable one (5 → 4) parses the payload as that format,
+      // which then has bytes left over.
+      const bool older_readable = at == kVersionAt && (static_cast<uint8_t>(bad[at]) == 4);
       const char* expected = at < kVersionAt  ? "wrong magic"
+                             : older_readable ? "unexpected bytes after the last field"
                              : at < kLengthAt ? "unsupported format version"
                              : at < kHeader   ? ""  // too long or too short a payload
                                               : "checksum mismatch (file is corrupt)";
@@ -311,7 +331,8 @@ TEST_F(SubmapIo, TrailingBytesAreALengthMismatch) {
 
 TEST_F(SubmapIo, WrongVersionIsNamed) {
   std::string bytes = serialize_submap(random_submap(10));
-  for (const uint32_t version : {0u, 1u, Submap::kFormatVersion - 1, Submap::kFormatVersion + 1, 4294967295u}) {
+  // 4 is read (its fixture below); 3 and earlier are not, nor is any later version.
+  for (const uint32_t version : {0u, 1u, 3u, Submap::kFormatVersion + 1, 4294967295u}) {
     for (int i = 0; i < 4; ++i) bytes[kVersionAt + i] = static_cast<char>(version >> (8 * i));
     const std::string file = write_text("future.bin", bytes);
     const std::string message = input_error_of([&] { read_submap(file); });
@@ -365,7 +386,7 @@ TEST(SubmapSerialization, MalformedSealedPayloadsAreReported) {
   bytes = unsealed_empty();
   bytes.resize(bytes.size() - 3);  // the last field cut short, yet length and checksum agree
   const std::string message = input_error_of([&] { deserialize_submap(reseal(bytes), "f"); });
-  EXPECT_EQ(message.rfind("f: corrupt payload: appearance.descriptor_bytes", 0), 0u) << message;
+  EXPECT_EQ(message.rfind("f: corrupt payload: frame_observations", 0), 0u) << message;
 }
 
 TEST_F(SubmapIo, MissingOrUnreadableFilesAreReported) {
@@ -422,9 +443,9 @@ TEST_F(SubmapIo, ListingSortsByIdAndIgnoresOtherFiles) {
 // Submap::kFormatVersion once and adds a fixture of the new version beside the old ones (run
 // DISABLED_WriteTodaysFixture once, check the file in); the old fixtures stay and keep passing.
 //
-// Formats 2 and 3 have no fixture: the reader accepts only Submap::kFormatVersion and refuses any
-// other version as "unsupported format version" (WrongVersionIsNamed), so records of those
-// formats are not readable today.
+// Formats 2 and 3 have no fixture: the reader refuses any version before 4 as "unsupported
+// format version" (WrongVersionIsNamed), so records of those formats are not readable today.
+// Format 5 added frame_observations; a format-4 record reads without them.
 Submap fixture_record() {
   Eigen::Matrix3d R;
   R << 0.6, -0.8, 0.0, 0.8, 0.6, 0.0, 0.0, 0.0, 1.0;  // 53.13° about z
@@ -464,12 +485,21 @@ Submap fixture_record() {
   return s;
 }
 
+// What format 5 added to the fixture record.
+Submap fixture_record_v5() {
+  Submap s = fixture_record();
+  s.frame_observations = {{{101, Eigen::Vector2d(320.5, 240.25)}, {205, Eigen::Vector2d(100.0, 50.75)}},
+                          {},
+                          {{205, Eigen::Vector2d(101.5, 51.0)}}};
+  return s;
+}
+
 std::string fixture_path(uint32_t version) {
   return std::string(SRSLAM_SOURCE_DIR) + "/tests/data/submap_format_v" + std::to_string(version) + ".bin";
 }
 
 TEST(SubmapFormatFixtures, DISABLED_WriteTodaysFixture) {
-  write_submap(fixture_path(Submap::kFormatVersion), fixture_record());
+  write_submap(fixture_path(Submap::kFormatVersion), fixture_record_v5());
 }
 
 TEST(SubmapFormatFixtures, Version4IsRead) {
@@ -526,6 +556,20 @@ TEST(SubmapFormatFixtures, Version4IsRead) {
   ASSERT_EQ(s.appearance.descriptors.size(), 32u);
   EXPECT_EQ(s.appearance.descriptors[31], 217);
   EXPECT_EQ(s.appearance.descriptor_bytes, 32);
+  EXPECT_TRUE(s.frame_observations.empty());  // format 4 has none
+}
+
+TEST(SubmapFormatFixtures, Version5IsRead) {
+  const Submap s = read_submap(fixture_path(5));
+  EXPECT_EQ(s.id, 7);
+  EXPECT_EQ(s.features[1].position_base, Eigen::Vector3d(-1.5, 0.25, 6.5));
+  EXPECT_EQ(s.appearance.descriptors[31], 217);
+  ASSERT_EQ(s.frame_observations.size(), 3u);
+  ASSERT_EQ(s.frame_observations[0].size(), 2u);
+  EXPECT_EQ(s.frame_observations[0][1].id, 205);
+  EXPECT_EQ(s.frame_observations[0][1].pixel, Eigen::Vector2d(100.0, 50.75));
+  EXPECT_TRUE(s.frame_observations[1].empty());
+  EXPECT_EQ(s.frame_observations[2][0].pixel, Eigen::Vector2d(101.5, 51.0));
 }
 
 // The record the fixture of today's version holds is what fixture_record() builds today, bit for bit.
@@ -533,7 +577,7 @@ TEST(SubmapFormatFixtures, TodaysFixtureIsWhatTodaysWriterWrites) {
   std::ifstream in(fixture_path(Submap::kFormatVersion), std::ios::binary);
   ASSERT_TRUE(in) << "no fixture of format " << Submap::kFormatVersion << " in tests/data";
   const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  EXPECT_EQ(bytes, serialize_submap(fixture_record()));
+  EXPECT_EQ(bytes, serialize_submap(fixture_record_v5()));
 }
 
 }  // namespace

@@ -98,6 +98,7 @@ void SubmapJoiner::add(Submap submap) {
   submap.appearance = SubmapAppearance();
   submap.frame_poses_base = {};
   submap.frame_timestamps_s = {};
+  submap.frame_observations = {};
   submaps_.push_back(std::move(submap));
 }
 

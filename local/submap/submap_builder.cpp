@@ -71,8 +71,9 @@ BuilderFrameReport SubmapBuilder::process(long frame, double timestamp_s, const 
                                           const std::vector<FeatureCandidate>& candidates) {
   return step(
       frame, timestamp_s,
-      [&](Tracker& t) {
+      [&](Tracker& t, FrameObservations* measured) {
         t.predict_targets(seen);
+        *measured = seen;
         return t.update(frame, seen);
       },
       [&](const FilterState&, const TrackerFrameReport&) { return candidates; });
@@ -82,10 +83,12 @@ BuilderFrameReport SubmapBuilder::process(long frame, double timestamp_s, const 
                                           const CandidateFunction& candidates) {
   return step(
       frame, timestamp_s,
-      [&](Tracker& t) {
+      [&](Tracker& t, FrameObservations* measured) {
         const PredictedMeasurements& p = t.predict_targets({});
-        const FrameMeasurement m = measure(p, t.target_ids(), filter_->state());
-        return t.update(frame, m.seen, &m.searched);
+        FrameMeasurement m = measure(p, t.target_ids(), filter_->state());
+        TrackerFrameReport report = t.update(frame, m.seen, &m.searched);
+        *measured = std::move(m.seen);
+        return report;
       },
       candidates);
 }
@@ -93,13 +96,14 @@ BuilderFrameReport SubmapBuilder::process(long frame, double timestamp_s, const 
 BuilderFrameReport SubmapBuilder::step(long frame, double timestamp_s, const TrackStep& track,
                                        const CandidateFunction& candidates) {
   BuilderFrameReport rep;
+  FrameObservations measured;
   // A fresh start (the first frame, or the first after a lost track) is the base itself: there
   // is nothing to predict from. Otherwise the camera moves from the last frame, which may be
   // the previous submap's last (the base of this one).
   if (!fresh_start_) {
     const double dt = timestamp_s - last_timestamp_s_;
     tracker_->predict(dt > 0 ? dt : 1.0 / camera_.intrinsics().fps);
-    rep.tracker = track(*tracker_);
+    rep.tracker = track(*tracker_, &measured);
   }
   fresh_start_ = false;
   last_timestamp_s_ = timestamp_s;
@@ -140,6 +144,14 @@ BuilderFrameReport SubmapBuilder::step(long frame, double timestamp_s, const Tra
     last_matched_.insert(last_matched_.end(), started_last_frame_.begin(), started_last_frame_.end());
   current_.frame_timestamps_s.push_back(timestamp_s);
   current_.frame_poses_base.push_back(current_pose_base());
+  // The matches the update used and the pixels features started from: one frame of the record.
+  std::vector<SubmapObservation> observed;
+  for (const long id : rep.tracker.matches.matched) {
+    const auto pixel = measured.find(id);
+    if (is_feature(id) && pixel != measured.end()) observed.push_back({id, pixel->second});
+  }
+  for (const NewFeature& f : rep.tracker.decisions.add) observed.push_back({f.id, f.pixel});
+  current_.frame_observations.push_back(std::move(observed));
   current_.last_frame = frame;
   max_state_dim_ = std::max<long>(max_state_dim_, static_cast<long>(filter_->state().x.size()));
   rep.numerical_recoveries = tracker_->recoveries(0) - recoveries_seen_;

@@ -137,7 +137,8 @@ class SubmapBuilder {
 
  private:
   // Predicts, measures and updates one frame (the part that differs between front ends).
-  using TrackStep = std::function<TrackerFrameReport(Tracker&)>;
+  // It also gives the pixels it measured, by id (what the record's frame_observations keep).
+  using TrackStep = std::function<TrackerFrameReport(Tracker&, FrameObservations* measured)>;
   BuilderFrameReport step(long frame, double timestamp_s, const TrackStep& track, const CandidateFunction& candidates);
   // false when the filter refuses the start covariance (then nothing changed but the id).
   bool open_submap(long first_frame, long previous_id, SubmapStart start);
