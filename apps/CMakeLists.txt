@@ -5,11 +5,15 @@ add_library(srslam_apps
   commands/bench_command.cpp
   commands/nees_command.cpp
   commands/run_command.cpp
+  commands/refine_command.cpp
   pipeline/pipeline_config.cpp
   pipeline/global_worker.cpp
   pipeline/progress_bar.cpp
+  pipeline/run_inputs.cpp
   pipeline/run_pipeline.cpp
   pipeline/run_outputs.cpp
+  pipeline/refine_run.cpp
+  pipeline/colmap_model.cpp
   pipeline/submap_consistency_report.cpp
   pipeline/frame_times.cpp
   pipeline/run_manifest.cpp

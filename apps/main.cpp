@@ -48,6 +48,7 @@ int main(int argc, char** argv) {
   srslam::add_bench_command(app);
   srslam::add_nees_command(app);
   srslam::add_run_command(app);
+  srslam::add_refine_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

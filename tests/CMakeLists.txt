@@ -95,7 +95,9 @@ add_dependencies(test_bad_input srslam)
 srslam_test(test_frame_faults)
 add_dependencies(test_frame_faults srslam)
 add_dependencies(test_viz_output srslam)  # runs srslam run --viz
-foreach(t test_bad_input test_frame_faults test_viz_output)  # tests/support/render_cache.hpp
+srslam_test(test_refine)
+add_dependencies(test_refine srslam)  # the cached render is made by the executable
+foreach(t test_bad_input test_frame_faults test_viz_output test_refine)  # tests/support/render_cache.hpp
   target_compile_definitions(${t} PRIVATE SRSLAM_TEST_CACHE="${CMAKE_CURRENT_BINARY_DIR}/render_cache")
 endforeach()
 srslam_test(test_appearance_loops)

@@ -65,6 +65,12 @@ void add_nees_command(CLI::App& app);
 // `srslam run`; its options are RunOptions (apps/pipeline/run_pipeline.hpp).
 void add_run_command(CLI::App& app);
 
+// `srslam refine RUN_DIR`; its options are RefineOptions (apps/pipeline/refine_run.hpp).
+struct RefineOptions;
+void add_refine_command(CLI::App& app);
+// The refinement's own options, shared with `srslam run --refine`.
+void add_refine_options(CLI::App* sub, RefineOptions* options);
+
 // "a,b,,c" → {"a", "b", "c"}.
 std::vector<std::string> split_comma_list(const std::string& list);
 

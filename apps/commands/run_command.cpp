@@ -6,6 +6,7 @@
 #include "apps/pipeline/pipeline_config.hpp"
 #include "apps/pipeline/run_manifest.hpp"
 #include "common/error.hpp"
+#include "apps/pipeline/refine_run.hpp"
 #include "apps/pipeline/run_pipeline.hpp"
 
 namespace srslam {
@@ -14,6 +15,8 @@ void add_run_command(CLI::App& app) {
   auto o = std::make_shared<RunOptions>();
   auto print_config = std::make_shared<bool>(false);
   auto resume_dir = std::make_shared<std::string>();
+  auto refine = std::make_shared<bool>(false);
+  auto refine_options = std::make_shared<RefineOptions>();
   CLI::App* sub = app.add_subcommand("run", "Track a dataset with submaps and close loops; write trajectory, map, summary");
   sub->add_option("--input", o->input_dir,
                   "Dataset folder (the on-disk format of `srslam simulate`), video file, image folder, TUM or EuRoC layout");
@@ -45,7 +48,15 @@ void add_run_command(CLI::App& app) {
                 "it, a synthetic dataset's), under --config if given");
   sub->add_option("--resume", *resume_dir,
                   "Finish the interrupted run in this output folder, with its own options (OUT/run.json)");
-  sub->callback([o, print_config, resume_dir]() {
+  sub->add_flag("--refine", *refine, "Then refine the finished run offline (srslam refine OUT)");
+  add_refine_options(sub, refine_options.get());
+  sub->callback([o, print_config, resume_dir, refine, refine_options]() {
+    const auto then_refine = [&](const std::string& out) {
+      if (!*refine) return;
+      refine_options->run_dir = out;
+      refine_options->progress = o->progress;
+      run_refine(*refine_options);
+    };
     if (*print_config) {
       std::fputs(run_pipeline_config_yaml(*o).c_str(), stdout);
       return;
@@ -57,9 +68,11 @@ void add_run_command(CLI::App& app) {
       resumed.resume = true;
       resumed.progress = o->progress;
       run_slam(resumed);
+      then_refine(*resume_dir);
       return;
     }
     run_slam(*o);
+    then_refine(o->out_dir);
   });
 }
 
