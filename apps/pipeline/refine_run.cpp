@@ -145,6 +145,7 @@ struct RefineProblem {
   std::vector<std::size_t> landmark_of_point;  // per bundle point, its track landmark
   long observations_unmapped = 0;    // of features the export did not keep (deleted before the close)
   long observations_far = 0;         // farther than max_start_error_px from the start
+  long observations_outliers = 0;    // left out of the second solve (RefineOptions::outlier_sigmas)
   long landmarks_single_view = 0;    // seen by fewer than two keyframes: not refined
 };
 
@@ -387,6 +388,23 @@ int run_refine(const RefineOptions& o) {
       progress.update(iteration, note);
     };
     report = bundle_adjust(&problem.bundle, bo);
+    if (report.usable && o.outlier_sigmas > 0.0) {
+      // A second solve without the pixels the first one could not explain (wrong matches the
+      // Huber loss only damped), from where the first one ended.
+      const double limit = o.outlier_sigmas * sigma_px;
+      std::vector<BundleObservation> kept;
+      for (std::size_t i = 0; i < problem.bundle.observations.size(); ++i)
+        if (report.errors_after_px[i] <= limit) kept.push_back(problem.bundle.observations[i]);
+      problem.observations_outliers = static_cast<long>(problem.bundle.observations.size() - kept.size());
+      if (problem.observations_outliers > 0) {
+        const BundleReport first = report;
+        problem.bundle.observations = std::move(kept);
+        report = bundle_adjust(&problem.bundle, bo);
+        report.rms_before_px = first.rms_before_px;
+        report.errors_before_px = first.errors_before_px;
+        report.iterations += first.iterations;
+      }
+    }
     progress.finish();
     if (!report.usable) throw InputError(o.run_dir + ": " + report.message);
     poses = refine_frames(run, problem, online_keyframes, tracks, sigma_px, o.huber_sigmas);
@@ -407,7 +425,8 @@ int run_refine(const RefineOptions& o) {
   s["landmarks"] = static_cast<long>(problem.bundle.points.size());
   s["observations"] = static_cast<long>(problem.bundle.observations.size());
   s["observations_left_out"] = {{"unmapped", problem.observations_unmapped},
-                                {"far_from_start", problem.observations_far}};
+                                {"far_from_start", problem.observations_far},
+                                {"outliers", problem.observations_outliers}};
   s["landmarks_single_view"] = problem.landmarks_single_view;
   s["colmap_images"] = images;
   if (!o.colmap_only) {

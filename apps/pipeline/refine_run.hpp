@@ -17,6 +17,9 @@ struct RefineOptions {
   KeyframeOptions keyframes;
   double huber_sigmas = 2.0;        // the loss, in units of the filter's pixel σ
   double max_start_error_px = 25.0;  // a pixel this far from its start is left out (a wrong match)
+  // After the first solve, pixels farther than this many σ from their projection are left out
+  // and the problem solved again (√χ²₂(0.95) ≈ 2.45); ≤ 0: one solve.
+  double outlier_sigmas = 2.45;
   int max_iterations = 100;
   bool refine_intrinsics = false;   // fx fy cx cy k1 k2
   bool colmap_only = false;         // no refinement: the run's own map as a COLMAP model

@@ -12,7 +12,7 @@ namespace srslam {
 struct KeyframeOptions {
   // A frame becomes a keyframe when the median pixel displacement of the features it shares with
   // the last keyframe reaches this, or when it keeps fewer than min_shared_fraction of them.
-  double min_parallax_px = 12.0;
+  double min_parallax_px = 20.0;
   double min_shared_fraction = 0.6;
   int max_frames_between = 20;  // and at the latest this many frames after the last one
   int min_observations = 6;     // a frame with fewer measured features is never a keyframe
