@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -18,6 +19,7 @@
 #include "apps/pipeline/run_pipeline.hpp"
 #include "common/error.hpp"
 #include "common/submap_io.hpp"
+#include "datasets/dataset.hpp"
 #include "tests/support/render_cache.hpp"
 #include "tests/support/test_support.hpp"
 
@@ -145,6 +147,27 @@ TEST_F(Refine, SyntheticLoopReachesTheImageNoise) {
   EXPECT_LE(rms, 1.2 * 0.5 * std::sqrt(2.0));
   EXPECT_GT(rms, 0.6 * 0.5 * std::sqrt(2.0));
   EXPECT_EQ(s["colmap_images"].get<long>(), 0);  // an observation dataset has no images
+
+  // Every pixel a record keeps is the dataset's own for that frame and id, bit for bit.
+  const Dataset data = read_dataset(sim.out_dir);
+  long compared = 0;
+  for (const std::string& file : list_submap_files(out + "/submaps")) {
+    const Submap sub = read_submap(file);
+    ASSERT_EQ(sub.frame_observations.size(), sub.frame_poses_base.size()) << file;
+    for (std::size_t j = 0; j < sub.frame_observations.size(); ++j) {
+      const long frame = sub.first_frame + static_cast<long>(j);
+      std::map<long, Eigen::Vector2d> truth;
+      const auto [lo, hi] = data.observations_of_frame(frame);
+      for (std::size_t i = lo; i < hi; ++i) truth.emplace(data.observations[i].landmark_id, data.observations[i].uv);
+      for (const SubmapObservation& ob : sub.frame_observations[j]) {
+        const auto t = truth.find(ob.id);
+        ASSERT_NE(t, truth.end()) << file << " frame " << frame << " id " << ob.id;
+        EXPECT_EQ(ob.pixel, t->second) << file << " frame " << frame << " id " << ob.id;
+        ++compared;
+      }
+    }
+  }
+  EXPECT_GT(compared, 5000);
 
   // --colmap-only writes the model of the unrefined map and nothing else.
   std::filesystem::remove_all(out + "/refined");
