@@ -10,6 +10,7 @@ add_library(srslam_apps
   pipeline/global_worker.cpp
   pipeline/progress_bar.cpp
   pipeline/run_inputs.cpp
+  pipeline/stop_request.cpp
   pipeline/run_pipeline.cpp
   pipeline/run_outputs.cpp
   pipeline/refine_run.cpp

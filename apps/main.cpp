@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "apps/commands/commands.hpp"
+#include "apps/pipeline/stop_request.hpp"
 #include "common/error.hpp"
 #include "common/numeric_runtime.hpp"
 
@@ -55,6 +56,9 @@ int main(int argc, char** argv) {
     if (e.get_exit_code() == static_cast<int>(CLI::ExitCodes::Success)) return app.exit(e);  // --help
     std::fprintf(stderr, "srslam: error: %s (see --help)\n", parse_error_text(app, e).c_str());
     return e.get_exit_code();
+  } catch (const srslam::RunInterrupted& e) {
+    std::fprintf(stderr, "srslam: %s\n", e.what());
+    return 128 + e.signal();
   } catch (const srslam::InputError& e) {
     std::fprintf(stderr, "srslam: error: %s\n", e.what());
     return 2;

@@ -56,9 +56,30 @@ struct SubmapObservation {
   Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
 };
 
+// What the image front end needs to go on from this close (srslam run --resume on a video):
+// the stored patch and the ORB descriptor of each feature the next submap holds, the next
+// feature id, all as they were after the frame the submap closed in. The recall index is not
+// here: it is rebuilt from the records' appearance, in closing order.
+struct SubmapPatch {
+  long id = 0;
+  int size_px = 0;                   // the patch is size_px × size_px, 8-bit grey
+  std::vector<uint8_t> pixels;       // row by row
+  Eigen::Vector2d feature_px = Eigen::Vector2d::Zero();
+  Eigen::Vector2i origin_px = Eigen::Vector2i::Zero();
+  SE3 T_F_C0;                        // the initialising camera in the next submap's base
+};
+struct SubmapFrontEndState {
+  bool present = false;              // false: an observation dataset's record
+  long next_feature_id = 0;
+  std::vector<SubmapPatch> patches;  // ascending id
+  std::vector<long> descriptor_ids;  // ascending
+  std::vector<uint8_t> descriptors;  // 32 bytes per id
+};
+
 struct Submap {
   // 2: run counters; 3: the hand-off velocities in the export (exports_*_velocity);
-  // 4: end_pose_sqrt_information; 5: frame_observations (format 4 still reads, without them)
+  // 4: end_pose_sqrt_information; 5: frame_observations and front_end (format 4 still reads,
+  // without them)
   static constexpr uint32_t kFormatVersion = 5;
 
   long id = 0;                   // also the id of its base
@@ -113,6 +134,7 @@ struct Submap {
   // Per covered frame, in frame_poses_base's order, what the filter measured there (the known
   // reference points left out): what an offline bundle adjustment (srslam refine) reads.
   std::vector<std::vector<SubmapObservation>> frame_observations;
+  SubmapFrontEndState front_end;
 };
 
 }  // namespace srslam

@@ -242,11 +242,31 @@ void write_payload(Writer& w, const Submap& s) {
       w.f64s(o.pixel.data(), 2);
     }
   }
+
+  const SubmapFrontEndState& fe = s.front_end;
+  w.u8(fe.present ? 1 : 0);
+  w.i64(fe.next_feature_id);
+  w.count(fe.patches.size());
+  for (const SubmapPatch& p : fe.patches) {
+    w.i64(p.id);
+    w.i64(p.size_px);
+    w.count(p.pixels.size());
+    w.bytes(p.pixels.data(), p.pixels.size());
+    w.f64s(p.feature_px.data(), 2);
+    w.i64(p.origin_px.x());
+    w.i64(p.origin_px.y());
+    w.pose(p.T_F_C0);
+  }
+  w.count(fe.descriptor_ids.size());
+  for (long id : fe.descriptor_ids) w.i64(id);
+  w.count(fe.descriptors.size());
+  w.bytes(fe.descriptors.data(), fe.descriptors.size());
 }
 
 constexpr size_t kPoseBytes = 12 * 8;
 constexpr size_t kFeatureBytes = 8 + 3 * 8 + 1;
 constexpr size_t kObservationBytes = 8 + 2 * 8;
+constexpr size_t kPatchMinBytes = 8 + 8 + 8 + 2 * 8 + 2 * 8 + kPoseBytes;
 constexpr uint32_t kOldestReadableVersion = 4;
 
 Submap read_payload(Reader& r, uint32_t version) {
@@ -316,6 +336,32 @@ Submap read_payload(Reader& r, uint32_t version) {
         r.f64s("frame_observations", o.pixel.data(), 2);
       }
     }
+    SubmapFrontEndState& fe = s.front_end;
+    fe.present = r.boolean("front_end.present");
+    fe.next_feature_id = r.i64("front_end.next_feature_id");
+    fe.patches.resize(r.count("front_end.patches", kPatchMinBytes));
+    for (SubmapPatch& p : fe.patches) {
+      p.id = r.i64("front_end.patches");
+      const long size = r.i64("front_end.patches.size_px");
+      if (size < 0 || size > 1024) r.fail("front_end.patches.size_px", std::to_string(size) + " is out of range");
+      p.size_px = static_cast<int>(size);
+      p.pixels.resize(r.count("front_end.patches.pixels", 1));
+      if (p.pixels.size() != static_cast<size_t>(size * size))
+        r.fail("front_end.patches.pixels", std::to_string(p.pixels.size()) + " bytes for a " + std::to_string(size) +
+                                               "-pixel square");
+      r.bytes("front_end.patches.pixels", p.pixels.data(), p.pixels.size());
+      r.f64s("front_end.patches.feature_px", p.feature_px.data(), 2);
+      const long ox = r.i64("front_end.patches.origin_px"), oy = r.i64("front_end.patches.origin_px");
+      if (ox < std::numeric_limits<int>::min() || ox > std::numeric_limits<int>::max() ||
+          oy < std::numeric_limits<int>::min() || oy > std::numeric_limits<int>::max())
+        r.fail("front_end.patches.origin_px", "out of range");
+      p.origin_px = Eigen::Vector2i(static_cast<int>(ox), static_cast<int>(oy));
+      p.T_F_C0 = r.pose("front_end.patches.T_F_C0");
+    }
+    fe.descriptor_ids.resize(r.count("front_end.descriptor_ids", 8));
+    for (long& id : fe.descriptor_ids) id = r.i64("front_end.descriptor_ids");
+    fe.descriptors.resize(r.count("front_end.descriptors", 1));
+    r.bytes("front_end.descriptors", fe.descriptors.data(), fe.descriptors.size());
   }
 
   if (r.left() != 0)

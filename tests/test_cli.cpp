@@ -109,6 +109,18 @@ TEST_F(Cli, SimulateBadNumber) {
   expect_failure_naming({"simulate", "--scenario", "grid", "--frames", "abc", "--out", path("d")}, {"--frames"});
 }
 
+// A count or rate outside its meaning is refused, naming the option, before anything is written.
+TEST_F(Cli, RunRefusesCountsAndRatesOutsideTheirMeaning) {
+  const std::string data = simulate("data");
+  expect_failure_naming({"run", "--input", data, "--out", path("o1"), "--max-frames", "-5"}, {"--max-frames", "-5"});
+  EXPECT_FALSE(fs::exists(path("o1")));
+  for (const char* fps : {"0", "-2"})
+    expect_failure_naming({"run", "--input", data, "--out", path("o2"), "--fps", fps}, {"--fps", fps});
+  EXPECT_FALSE(fs::exists(path("o2")));
+  expect_failure_naming({"nees", "--threads", "0", "--runs", "1", "--frames", "5"}, {"--threads"});
+  expect_failure_naming({"refine", path("o3"), "--max-iterations", "0"}, {"--max-iterations"});
+}
+
 TEST_F(Cli, UnknownScenarioListsKnownOnes) {
   expect_failure_naming({"simulate", "--scenario", "nosuch", "--out", path("d")},
                         {"'nosuch'", "grid", "tumble", "loop", "figure8"});

@@ -74,7 +74,7 @@ class Refine : public TempDirTest {
 // keyframes' reprojection errors fall, and the COLMAP model holds what the summary counts.
 TEST_F(Refine, RenderedLoopRefinesToAThirdOfTheOnlineError) {
   const std::string data = cached_render(
-      "refine_loop600", {"--scenario", "loop", "--render", "--frames", "600", "--seed", "1", "--procedural-textures"});
+      "loop600_procedural", {"--scenario", "loop", "--render", "--frames", "600", "--seed", "1", "--procedural-textures"});
   ASSERT_FALSE(data.empty());
   const nlohmann::json s = run_and_refine(data);
   const std::string out = run_dir();

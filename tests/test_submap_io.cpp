@@ -110,6 +110,22 @@ Submap random_submap(uint64_t seed) {
     s.appearance.feature_ids.push_back(any_long());
     for (int b = 0; b < 32; ++b) s.appearance.descriptors.push_back(static_cast<uint8_t>(rng()));
   }
+  s.front_end.present = rng() & 1;
+  s.front_end.next_feature_id = any_long();
+  for (int i = small(3); i > 0; --i) {
+    SubmapPatch p;
+    p.id = any_long();
+    p.size_px = small(5);
+    for (int b = p.size_px * p.size_px; b > 0; --b) p.pixels.push_back(static_cast<uint8_t>(rng()));
+    fill(p.feature_px, rng);
+    p.origin_px = Eigen::Vector2i(static_cast<int>(rng() % 1000) - 500, static_cast<int>(rng() % 1000));
+    p.T_F_C0 = random_pose(rng);
+    s.front_end.patches.push_back(p);
+  }
+  for (int i = small(3); i > 0; --i) {
+    s.front_end.descriptor_ids.push_back(any_long());
+    for (int b = 0; b < 32; ++b) s.front_end.descriptors.push_back(static_cast<uint8_t>(rng()));
+  }
   s.frame_observations.resize(small(6));
   for (std::vector<SubmapObservation>& frame : s.frame_observations)
     for (int i = small(5); i > 0; --i) {
@@ -182,6 +198,20 @@ void expect_identical(const Submap& a, const Submap& b) {
       EXPECT_TRUE(same_matrix(a.frame_observations[f][i].pixel, b.frame_observations[f][i].pixel));
     }
   }
+  EXPECT_EQ(a.front_end.present, b.front_end.present);
+  EXPECT_EQ(a.front_end.next_feature_id, b.front_end.next_feature_id);
+  ASSERT_EQ(a.front_end.patches.size(), b.front_end.patches.size());
+  for (size_t i = 0; i < a.front_end.patches.size(); ++i) {
+    const SubmapPatch &p = a.front_end.patches[i], &q = b.front_end.patches[i];
+    EXPECT_EQ(p.id, q.id);
+    EXPECT_EQ(p.size_px, q.size_px);
+    EXPECT_EQ(p.pixels, q.pixels);
+    EXPECT_TRUE(same_matrix(p.feature_px, q.feature_px));
+    EXPECT_EQ(p.origin_px, q.origin_px);
+    EXPECT_TRUE(same_pose(p.T_F_C0, q.T_F_C0));
+  }
+  EXPECT_EQ(a.front_end.descriptor_ids, b.front_end.descriptor_ids);
+  EXPECT_EQ(a.front_end.descriptors, b.front_end.descriptors);
   EXPECT_EQ(a.run_counters.frames_tracked, b.run_counters.frames_tracked);
   EXPECT_EQ(a.run_counters.numerical_recoveries, b.run_counters.numerical_recoveries);
   EXPECT_EQ(a.run_counters.max_state_dim, b.run_counters.max_state_dim);
@@ -386,7 +416,7 @@ TEST(SubmapSerialization, MalformedSealedPayloadsAreReported) {
   bytes = unsealed_empty();
   bytes.resize(bytes.size() - 3);  // the last field cut short, yet length and checksum agree
   const std::string message = input_error_of([&] { deserialize_submap(reseal(bytes), "f"); });
-  EXPECT_EQ(message.rfind("f: corrupt payload: frame_observations", 0), 0u) << message;
+  EXPECT_EQ(message.rfind("f: corrupt payload: front_end.descriptors", 0), 0u) << message;
 }
 
 TEST_F(SubmapIo, MissingOrUnreadableFilesAreReported) {
@@ -491,6 +521,18 @@ Submap fixture_record_v5() {
   s.frame_observations = {{{101, Eigen::Vector2d(320.5, 240.25)}, {205, Eigen::Vector2d(100.0, 50.75)}},
                           {},
                           {{205, Eigen::Vector2d(101.5, 51.0)}}};
+  s.front_end.present = true;
+  s.front_end.next_feature_id = 206;
+  SubmapPatch p;
+  p.id = 205;
+  p.size_px = 2;
+  p.pixels = {10, 20, 30, 40};
+  p.feature_px = Eigen::Vector2d(101.5, 51.0);
+  p.origin_px = Eigen::Vector2i(90, 40);
+  p.T_F_C0 = SE3(SO3(), Eigen::Vector3d(0.5, 0.0, -0.25));
+  s.front_end.patches = {p};
+  s.front_end.descriptor_ids = {205};
+  for (int b = 0; b < 32; ++b) s.front_end.descriptors.push_back(static_cast<uint8_t>(3 * b));
   return s;
 }
 
@@ -557,6 +599,7 @@ TEST(SubmapFormatFixtures, Version4IsRead) {
   EXPECT_EQ(s.appearance.descriptors[31], 217);
   EXPECT_EQ(s.appearance.descriptor_bytes, 32);
   EXPECT_TRUE(s.frame_observations.empty());  // format 4 has none
+  EXPECT_FALSE(s.front_end.present);
 }
 
 TEST(SubmapFormatFixtures, Version5IsRead) {
@@ -570,6 +613,13 @@ TEST(SubmapFormatFixtures, Version5IsRead) {
   EXPECT_EQ(s.frame_observations[0][1].pixel, Eigen::Vector2d(100.0, 50.75));
   EXPECT_TRUE(s.frame_observations[1].empty());
   EXPECT_EQ(s.frame_observations[2][0].pixel, Eigen::Vector2d(101.5, 51.0));
+  EXPECT_TRUE(s.front_end.present);
+  EXPECT_EQ(s.front_end.next_feature_id, 206);
+  ASSERT_EQ(s.front_end.patches.size(), 1u);
+  EXPECT_EQ(s.front_end.patches[0].pixels, (std::vector<uint8_t>{10, 20, 30, 40}));
+  EXPECT_EQ(s.front_end.patches[0].origin_px, Eigen::Vector2i(90, 40));
+  EXPECT_EQ(s.front_end.patches[0].T_F_C0.translation(), Eigen::Vector3d(0.5, 0.0, -0.25));
+  EXPECT_EQ(s.front_end.descriptors[31], 93);
 }
 
 // The record the fixture of today's version holds is what fixture_record() builds today, bit for bit.

@@ -50,7 +50,10 @@ void add_run_command(CLI::App& app) {
                   "Finish the interrupted run in this output folder, with its own options (OUT/run.json)");
   sub->add_flag("--refine", *refine, "Then refine the finished run offline (srslam refine OUT)");
   add_refine_options(sub, refine_options.get());
-  sub->callback([o, print_config, resume_dir, refine, refine_options]() {
+  sub->callback([sub, o, print_config, resume_dir, refine, refine_options]() {
+    // 0 is the default (the container's rate); given, it must mean a rate.
+    if (sub->count("--fps") > 0 && !(o->fps > 0))
+      throw InputError("--fps: must be a positive number of frames per second (got " + sub->get_option("--fps")->as<std::string>() + ")");
     const auto then_refine = [&](const std::string& out) {
       if (!*refine) return;
       refine_options->run_dir = out;

@@ -155,6 +155,7 @@ NeesResult run_nees_experiment(const NeesOptions& o) {
   if (o.scenario != "grid" && o.scenario != "tumble")
     throw InputError("nees: --scenario must be grid or tumble, not '" + o.scenario + "'");
   if (o.runs < 1) throw InputError("nees: --runs must be at least 1");
+  if (o.threads < 1) throw InputError("nees: --threads must be at least 1 (got " + std::to_string(o.threads) + ")");
   if (o.frames < 2) throw InputError("nees: --frames must be at least 2");
   if (o.filters.empty()) throw InputError("nees: --filters is empty");
   {

@@ -7,6 +7,8 @@ namespace srslam {
 RunInputs open_run_inputs(const RunOptions& o) {
   if (o.input_dir.empty()) throw InputError("run: --input is required");
   if (o.out_dir.empty()) throw InputError("run: --out is required");
+  if (o.max_frames < 0)
+    throw InputError("run: --max-frames: must be ≥ 0 (0: every frame), got " + std::to_string(o.max_frames));
   RunInputs in;
   in.video = input_kind(o.input_dir) == InputKind::video;
   for (const std::string& text : o.frame_faults) in.frame_faults.push_back(parse_frame_fault(text));

@@ -1,5 +1,7 @@
 #include "apps/pipeline/run_manifest.hpp"
 
+#include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -36,7 +38,54 @@ T required(const nlohmann::json& j, const std::string& path, const char* key) {
 
 }  // namespace
 
-void write_run_manifest(const RunOptions& o) {
+nlohmann::json input_fingerprint(const std::string& input, const CameraIntrinsics& c) {
+  namespace fs = std::filesystem;
+  long files = 0;
+  uintmax_t bytes = 0;
+  long long newest_ns = 0;
+  const auto count = [&](const fs::path& p) {
+    std::error_code ec;
+    if (!fs::is_regular_file(p, ec)) return;
+    ++files;
+    bytes += fs::file_size(p, ec);
+    const auto t = fs::last_write_time(p, ec).time_since_epoch();
+    newest_ns = std::max<long long>(newest_ns, std::chrono::duration_cast<std::chrono::nanoseconds>(t).count());
+  };
+  std::error_code ec;
+  if (fs::is_directory(input, ec)) {
+    for (fs::recursive_directory_iterator it(input, ec), end; it != end && !ec; it.increment(ec)) count(it->path());
+  } else {
+    count(input);
+  }
+  return {{"input", {{"files", files}, {"bytes", bytes}, {"modified_ns", newest_ns}}},
+          {"calibration",
+           {{"width", c.width}, {"height", c.height}, {"fx", c.fx}, {"fy", c.fy}, {"cx", c.cx}, {"cy", c.cy},
+            {"k1", c.k1}, {"k2", c.k2}, {"p1", c.p1}, {"p2", c.p2}, {"k3", c.k3}, {"fps", c.fps}}}};
+}
+
+void check_resumed_input(const std::string& out, const nlohmann::json& now) {
+  const std::string path = manifest_path(out);
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(read_whole(path));
+  } catch (const nlohmann::json::parse_error& e) {
+    throw InputError(path + ": not valid JSON (byte " + std::to_string(e.byte) + ")");
+  }
+  if (!j.is_object() || !j.contains("fingerprint")) return;
+  const nlohmann::json& was = j["fingerprint"];
+  const std::string input = j.value("input", std::string("the input"));
+  // The calibration first: edited in place, it also changes a folder input's bytes.
+  for (const auto& [key, value] : was["calibration"].items())
+    if (now["calibration"][key] != value)
+      throw InputError(out + ": --resume: the calibration changed since the run started (" + key + " " + value.dump() +
+                       " then, " + now["calibration"][key].dump() + " now); start a new run");
+  for (const char* key : {"files", "bytes", "modified_ns"})
+    if (was["input"][key] != now["input"][key])
+      throw InputError(out + ": --resume: " + input + " changed since the run started (" + key + " " +
+                       was["input"][key].dump() + " then, " + now["input"][key].dump() + " now); start a new run");
+}
+
+void write_run_manifest(const RunOptions& o, const nlohmann::json& fingerprint) {
   // Absolute paths: a resume may be started from another working directory.
   const auto absolute = [](const std::string& p) {
     return p.empty() ? p : std::filesystem::absolute(p).lexically_normal().string();
@@ -55,6 +104,7 @@ void write_run_manifest(const RunOptions& o) {
   j["no_loop_closure"] = o.no_loop_closure;
   j["single_map"] = o.single_map;
   j["max_frames"] = o.max_frames;
+  j["fingerprint"] = fingerprint;
   // The config as it was, not its path: the file may change before the run is resumed.
   if (!o.config_path.empty()) write_file_atomically(config_copy_path(o.out_dir), read_whole(o.config_path));
   write_file_atomically(manifest_path(o.out_dir), j.dump(2) + "\n");

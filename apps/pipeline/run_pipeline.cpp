@@ -2,6 +2,8 @@
 
 #include <omp.h>
 
+#include <csignal>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -16,6 +18,7 @@
 #include "apps/pipeline/run_inputs.hpp"
 #include "apps/pipeline/run_manifest.hpp"
 #include "apps/pipeline/run_outputs.hpp"
+#include "apps/pipeline/stop_request.hpp"
 #include "apps/pipeline/submap_consistency_report.hpp"
 #include "apps/pipeline/video_run_loop.hpp"
 #include "common/atomic_file.hpp"
@@ -52,13 +55,13 @@ void fix_thread_counts(PipelineConfig* cfg) {
 
 // OUT, OUT/submaps, the run's manifest and a first summary.json that says "completed": false
 // until the end, so that a run that dies says so.
-nlohmann::json start_outputs(const RunOptions& o, bool video, bool* summary_written) {
+nlohmann::json start_outputs(const RunOptions& o, const RunInputs& in, bool* summary_written) {
   const std::string& out = o.out_dir;
+  const nlohmann::json fingerprint = input_fingerprint(o.input_dir, in.data.calibration);
+  if (o.resume) check_resumed_input(out, fingerprint);
   ensure_directory(out);
   ensure_directory(out + "/submaps");
-  if (o.resume && video)
-    throw InputError(out + ": --resume works on observation datasets only so far (a video run's patch templates are not in its submap files)");
-  if (!o.resume) write_run_manifest(o);
+  if (!o.resume) write_run_manifest(o, fingerprint);
   nlohmann::json summary;
   summary["completed"] = false;
   summary["input"] = o.input_dir;
@@ -112,14 +115,24 @@ class SubmapSink {
 
 // The builder continues after the last submap on disk, and the ones there are replayed.
 // Returns the first frame still to process.
+// A video's front end also needs each record's appearance and the last one's front_end (`video`).
 long resume_from_disk(const std::string& submap_dir, SubmapBuilder* builder, SubmapSink* sink,
-                      nlohmann::json* summary) {
+                      nlohmann::json* summary, VideoResume* video) {
   long first_frame = 0;
   std::vector<Submap> done = read_closed_submaps(submap_dir);
   if (!done.empty()) {
     first_frame = done.back().last_frame + 1;
     builder->resume_after(done.back());
-    for (Submap& s : done) sink->take(std::move(s));
+    for (Submap& s : done) {
+      Submap light;
+      light.id = s.id;
+      light.last_frame = s.last_frame;
+      light.appearance = s.appearance;
+      light.front_end = s.front_end;
+      light.run_counters = s.run_counters;
+      video->done.push_back(std::move(light));
+      sink->take(std::move(s));
+    }
   }
   (*summary)["resumed_from_frame"] = first_frame;
   return first_frame;
@@ -135,12 +148,13 @@ struct FrameLoop {
 };
 
 FrameLoop run_video_input(const RunOptions& o, RunInputs& in, const PinholeRadTanCamera& camera,
-                          SubmapBuilder& builder, SubmapSink& sink, ProgressBar& progress, nlohmann::json* summary) {
+                          SubmapBuilder& builder, SubmapSink& sink, ProgressBar& progress, const VideoResume& resume,
+                          nlohmann::json* summary) {
   FrameLoop r;
   const VideoLoopResult v =
       run_video_frames(in.vin, camera, builder, in.cfg.video, in.cfg.local.tracker.map, o.max_frames,
                        [&sink](std::vector<Submap> closed) { sink.store(std::move(closed)); }, progress,
-                       &r.frame_times, {o.viz_path, o.live});
+                       &r.frame_times, {o.viz_path, o.live}, resume);
   r.frames = v.frames;
   r.tracked = v.frames_tracked;
   r.last_timestamp_s = v.last_timestamp_s;
@@ -171,7 +185,7 @@ FrameLoop run_observation_frames(const RunInputs& in, const WorldStart& ws, long
   if (frames > 0 && first_frame == 0)
     builder.start(0, data.groundtruth[0].timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
                   ws.known_in_base);
-  for (long f = first_frame; f < frames; ++f) {
+  for (long f = first_frame; f < frames && !stop_requested(); ++f) {
     const auto t0 = Clock::now();
     const auto [lo, hi] = data.observations_of_frame(f);
     FrameObservations seen;
@@ -309,7 +323,7 @@ int run_slam_outputs(const RunOptions& o, bool* summary_written) {
   const auto t_start = Clock::now();
   RunInputs in = open_run_inputs(o);
   fix_thread_counts(&in.cfg);
-  nlohmann::json summary = start_outputs(o, in.video, summary_written);
+  nlohmann::json summary = start_outputs(o, in, summary_written);
   const long frames = frames_to_run(o, in);
   const PinholeRadTanCamera camera(in.data.calibration);
   const WorldStart ws = world_start(in.data);
@@ -317,10 +331,23 @@ int run_slam_outputs(const RunOptions& o, bool* summary_written) {
   SubmapBuilder builder(camera, in.cfg.local);
   GlobalWorker worker(in.cfg.global, in.cfg.joining, in.cfg.join_after_loops, o.deterministic);
   SubmapSink sink(o.out_dir + "/submaps", &worker);
-  const long first_frame = o.resume ? resume_from_disk(o.out_dir + "/submaps", &builder, &sink, &summary) : 0;
+  VideoResume resume;
+  const long first_frame =
+      o.resume ? resume_from_disk(o.out_dir + "/submaps", &builder, &sink, &summary, &resume) : 0;
   ProgressBar progress(frames, o.progress && stderr_is_terminal());
-  FrameLoop run = in.video ? run_video_input(o, in, camera, builder, sink, progress, &summary)
+  FrameLoop run = in.video ? run_video_input(o, in, camera, builder, sink, progress, resume, &summary)
                            : run_observation_frames(in, ws, first_frame, frames, builder, sink, progress);
+  if (const int signal = stop_requested()) {
+    progress.finish();
+    worker.finish();  // the submaps on disk are the run so far; the global layer is replayed on resume
+    const std::string name = signal == SIGINT ? "SIGINT" : signal == SIGTERM ? "SIGTERM" : std::to_string(signal);
+    summary["interrupted"] = name;
+    summary["frames"] = run.frames;
+    write_file_atomically(o.out_dir + "/summary.json", summary.dump(2) + "\n");
+    throw RunInterrupted(o.out_dir + ": stopped by " + name + " after " + std::to_string(run.frames) +
+                             " frames; the closed submaps are kept: srslam run --resume " + o.out_dir + " goes on",
+                         signal);
+  }
   builder.finish();
   sink.store(builder.take_closed());
   if (!in.video) run.tracked = builder.frames_tracked();  // a resumed run's count includes the replayed submaps
@@ -333,6 +360,7 @@ int run_slam_outputs(const RunOptions& o, bool* summary_written) {
 }  // namespace
 
 int run_slam(const RunOptions& o) {
+  const StopOnSignals stop_on_signals;
   bool summary_written = false;
   try {
     return run_slam_outputs(o, &summary_written);

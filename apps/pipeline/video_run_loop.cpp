@@ -6,6 +6,7 @@
 
 #include "apps/pipeline/frame_annotation.hpp"
 #include "apps/pipeline/frame_prefetcher.hpp"
+#include "apps/pipeline/stop_request.hpp"
 #include "apps/pipeline/viz_sinks.hpp"
 #include "common/calibration_io.hpp"
 #include "common/error.hpp"
@@ -66,7 +67,8 @@ nlohmann::json video_loop_json(const VideoLoopResult& v) {
 VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& camera, SubmapBuilder& builder,
                                  const VideoFrontEndOptions& options, const MapManagementOptions& map_options,
                                  long max_frames, const std::function<void(std::vector<Submap>)>& store,
-                                 ProgressBar& progress, std::vector<FrameTime>* frame_times, const VideoViewOptions& view) {
+                                 ProgressBar& progress, std::vector<FrameTime>* frame_times, const VideoViewOptions& view,
+                                 const VideoResume& resume) {
   using Clock = std::chrono::steady_clock;
   VideoLoopResult out;
   std::unique_ptr<AnnotatedVideoFile> annotated;
@@ -85,8 +87,15 @@ VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& came
   VideoFrontEndOptions front_options = options;
   front_options.record_searches = drawing();
   VideoFrontEnd front(camera, front_options, map_options);
+  front.resume_after(resume.done);
+  const long first_frame = resume.done.empty() ? 0 : resume.done.back().last_frame + 1;
   FramePrefetcher frames(*in.source, max_frames);
-  std::vector<bool> tracked;
+  // The frames before first_frame were tracked by the interrupted run: its count is the
+  // builder's at the last close.
+  std::vector<bool> tracked(static_cast<size_t>(first_frame), false);
+  long tracked_before = resume.done.empty() ? 0 : resume.done.back().run_counters.frames_tracked;
+  bool started = !resume.done.empty();
+  out.frames = first_frame;
   double global_ms = 0;  // the store's time in this frame: the global layer, when it runs inline
   const auto keep = [&](std::vector<Submap> closed) {
     const auto g0 = Clock::now();
@@ -99,10 +108,12 @@ VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& came
     global_ms += std::chrono::duration<double, std::milli>(Clock::now() - g0).count();
   };
   Frame f;
-  while (frames.next(&f)) {
+  while (!stop_requested() && frames.next(&f)) {
+    if (f.index < first_frame) continue;  // decoded to get there, done before
     const auto t0 = Clock::now();
     global_ms = 0;
-    if (out.frames == 0) builder.start(f.index, f.timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), {});
+    if (!started) builder.start(f.index, f.timestamp_s, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), {});
+    started = true;
     VideoFrameResult r = front.process(builder, f.index, f.timestamp_s, f.gray);
     const long frame_submap = submap_of_frame(f.index, r.closed, builder.current_submap_id());
     tracked.push_back(r.report.tracker.tracked);
@@ -144,12 +155,16 @@ VideoLoopResult run_video_frames(VideoInput& in, const PinholeRadTanCamera& came
     frame_times->push_back(ft);
     progress.update(out.frames, "submap " + std::to_string(builder.current_submap_id()));
   }
-  builder.finish();
-  std::vector<Submap> last = builder.take_closed();
-  front.describe_closed(&last);
-  keep(std::move(last));
+  // Stopped by a signal: the open submap is not closed, a resume redoes its frames.
+  if (!stop_requested()) {
+    builder.finish();
+    std::vector<Submap> last = builder.take_closed();
+    front.describe_closed(&last);
+    keep(std::move(last));
+  }
   if (annotated) annotated->finish();
   out.truncated = in.source->truncated();
+  out.frames_tracked = tracked_before;
   for (bool b : tracked) out.frames_tracked += b;
   return out;
 }

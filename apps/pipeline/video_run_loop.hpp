@@ -54,10 +54,17 @@ struct VideoLoopResult {
 // The front end's counters for summary.json (`front_end`).
 nlohmann::json video_loop_json(const VideoLoopResult& result);
 
+// Where a resumed run goes on (srslam run --resume): the submaps it closed, in order (their
+// appearance and front_end are what the front end reads), with the builder already resumed
+// after the last one; the frames up to its last_frame are decoded and skipped.
+struct VideoResume {
+  std::vector<Submap> done;
+};
+
 VideoLoopResult run_video_frames(VideoInput& input, const PinholeRadTanCamera& camera, SubmapBuilder& builder,
                                  const VideoFrontEndOptions& options, const MapManagementOptions& map_options,
                                  long max_frames, const std::function<void(std::vector<Submap>)>& store,
                                  ProgressBar& progress, std::vector<FrameTime>* frame_times,
-                                 const VideoViewOptions& view = {});
+                                 const VideoViewOptions& view = {}, const VideoResume& resume = {});
 
 }  // namespace srslam

@@ -6,6 +6,7 @@
 #include <set>
 #include <tuple>
 
+#include "common/error.hpp"
 #include "common/so3.hpp"
 #include "local/filter/camera_pose.hpp"
 #include "local/models/measurement_model.hpp"
@@ -30,6 +31,9 @@ VideoFrameResult VideoFrontEnd::process(SubmapBuilder& builder, long frame, doub
   pending_.clear();
   pending_descriptors_.clear();
   predicted_in_image_.clear();
+  patches_before_frame_ = patches_;
+  descriptors_before_frame_ = descriptors_;
+  next_id_before_frame_ = next_id_;
   out.report = builder.process(
       frame, timestamp_s,
       [&](const PredictedMeasurements& p, const std::vector<long>& ids, const FilterState& s) {
@@ -38,22 +42,7 @@ VideoFrameResult VideoFrontEnd::process(SubmapBuilder& builder, long frame, doub
       [&](const FilterState&, const TrackerFrameReport& r) { return candidates(gray, r, &out.stats); });
   out.closed = builder.take_closed();
   describe_closed(&out.closed);
-  for (const Submap& c : out.closed) {
-    const SubmapAppearance& a = c.appearance;
-    ClosedAppearance w;
-    w.order = closed_count_++;
-    w.ids = a.feature_ids;
-    w.descriptors.resize(a.feature_ids.size());
-    for (size_t k = 0; k < a.feature_ids.size(); ++k)
-      std::memcpy(w.descriptors[k].data(), a.descriptors.data() + k * kOrbDescriptorBytes, kOrbDescriptorBytes);
-    recall_waiting_.push_back(std::move(w));
-  }
-  const long newest_recalled = closed_count_ - 1 - std::max(0, options_.recall_skip_recent_submaps);
-  while (!recall_waiting_.empty() && recall_waiting_.front().order <= newest_recalled) {
-    recall_index_.add(static_cast<int>(recall_ids_.size()), recall_waiting_.front().descriptors);
-    recall_ids_.push_back(std::move(recall_waiting_.front().ids));
-    recall_waiting_.pop_front();
-  }
+  remember_closed(out.closed);
   follow_closed(out.closed);
   // The features the manager started get their patch, seen from the camera they start from.
   const SE3 T_B_C = builder.current_pose_base();
@@ -83,7 +72,85 @@ VideoFrameResult VideoFrontEnd::process(SubmapBuilder& builder, long frame, doub
   for (auto it = patches_.begin(); it != patches_.end();) it = in_state.count(it->first) ? std::next(it) : patches_.erase(it);
   for (auto it = descriptors_.begin(); it != descriptors_.end();)
     it = in_state.count(it->first) ? std::next(it) : descriptors_.erase(it);
+  // What a resumed run starts from: the state after the frame a submap closed in, or before
+  // this frame for one closed at the previous frame.
+  for (Submap& c : out.closed)
+    c.front_end = c.last_frame < frame
+                      ? state_of(patches_before_frame_, descriptors_before_frame_, next_id_before_frame_)
+                      : state_of(patches_, descriptors_, next_id_);
   return out;
+}
+
+void VideoFrontEnd::remember_closed(const std::vector<Submap>& closed) {
+  for (const Submap& c : closed) {
+    const SubmapAppearance& a = c.appearance;
+    ClosedAppearance w;
+    w.order = closed_count_++;
+    w.ids = a.feature_ids;
+    w.descriptors.resize(a.feature_ids.size());
+    for (size_t k = 0; k < a.feature_ids.size() && (k + 1) * kOrbDescriptorBytes <= a.descriptors.size(); ++k)
+      std::memcpy(w.descriptors[k].data(), a.descriptors.data() + k * kOrbDescriptorBytes, kOrbDescriptorBytes);
+    recall_waiting_.push_back(std::move(w));
+  }
+  const long newest_recalled = closed_count_ - 1 - std::max(0, options_.recall_skip_recent_submaps);
+  while (!recall_waiting_.empty() && recall_waiting_.front().order <= newest_recalled) {
+    recall_index_.add(static_cast<int>(recall_ids_.size()), recall_waiting_.front().descriptors);
+    recall_ids_.push_back(std::move(recall_waiting_.front().ids));
+    recall_waiting_.pop_front();
+  }
+}
+
+SubmapFrontEndState VideoFrontEnd::state_of(const std::map<long, StoredPatch>& patches,
+                                            const std::map<long, OrbDescriptor>& descriptors, long next_id) {
+  SubmapFrontEndState s;
+  s.present = true;
+  s.next_feature_id = next_id;
+  for (const auto& [id, p] : patches) {
+    SubmapPatch r;
+    r.id = id;
+    r.size_px = p.patch.rows;
+    for (int y = 0; y < p.patch.rows; ++y)
+      r.pixels.insert(r.pixels.end(), p.patch.ptr<uint8_t>(y), p.patch.ptr<uint8_t>(y) + p.patch.cols);
+    r.feature_px = p.feature_px;
+    r.origin_px = p.origin_px;
+    r.T_F_C0 = p.T_F_C0;
+    s.patches.push_back(std::move(r));
+  }
+  for (const auto& [id, d] : descriptors) {
+    s.descriptor_ids.push_back(id);
+    s.descriptors.insert(s.descriptors.end(), d.begin(), d.end());
+  }
+  return s;
+}
+
+void VideoFrontEnd::resume_after(const std::vector<Submap>& done) {
+  if (done.empty()) return;
+  remember_closed(done);
+  const SubmapFrontEndState& s = done.back().front_end;
+  if (!s.present)
+    throw InputError("submap " + std::to_string(done.back().id) +
+                     ": its record has no front-end state (written by an observation run or before format 5)");
+  patches_.clear();
+  for (const SubmapPatch& r : s.patches) {
+    if (r.pixels.size() != static_cast<size_t>(r.size_px) * static_cast<size_t>(r.size_px))
+      throw InputError("submap " + std::to_string(done.back().id) + ": a stored patch of the wrong size");
+    StoredPatch p;
+    p.patch = cv::Mat(r.size_px, r.size_px, CV_8UC1);
+    for (int y = 0; y < r.size_px; ++y)
+      std::copy(r.pixels.begin() + static_cast<long>(y) * r.size_px, r.pixels.begin() + static_cast<long>(y + 1) * r.size_px,
+                p.patch.ptr<uint8_t>(y));
+    p.feature_px = r.feature_px;
+    p.origin_px = r.origin_px;
+    p.T_F_C0 = r.T_F_C0;
+    patches_.emplace(r.id, std::move(p));
+  }
+  descriptors_.clear();
+  for (size_t k = 0; k < s.descriptor_ids.size() && (k + 1) * kOrbDescriptorBytes <= s.descriptors.size(); ++k) {
+    OrbDescriptor d;
+    std::memcpy(d.data(), s.descriptors.data() + k * kOrbDescriptorBytes, kOrbDescriptorBytes);
+    descriptors_.emplace(s.descriptor_ids[k], d);
+  }
+  next_id_ = s.next_feature_id;
 }
 
 void VideoFrontEnd::describe_closed(std::vector<Submap>* closed) const {
@@ -98,6 +165,7 @@ void VideoFrontEnd::describe_closed(std::vector<Submap>* closed) const {
       a.feature_ids.push_back(f.id);
       a.descriptors.insert(a.descriptors.end(), it->second.begin(), it->second.end());
     }
+    s.front_end = state_of(patches_, descriptors_, next_id_);
   }
 }
 

@@ -90,9 +90,15 @@ class VideoFrontEnd {
   void set_record_searches(bool on) { options_.record_searches = on; }
 
   // Fills Submap::appearance of submaps closed by the builder outside process() (its finish()):
-  // the descriptors of their features, those with a position in the record. process() does
-  // this itself for the submaps it returns.
+  // the descriptors of their features, those with a position in the record; and their
+  // front_end, the state now. process() does this itself for the submaps it returns.
   void describe_closed(std::vector<Submap>* closed) const;
+
+  // Continues an interrupted run (srslam run --resume) after `done`, the submaps it closed in
+  // order: the recall index is rebuilt from their appearance, and the patches, descriptors and
+  // next id are the last one's front_end. Call on a fresh front end, with the builder resumed
+  // from done.back(). Throws InputError naming the submap when its record has no front_end.
+  void resume_after(const std::vector<Submap>& done);
 
  private:
   FrameMeasurement measure(const cv::Mat& gray, const PredictedMeasurements& predicted, const std::vector<long>& ids,
@@ -101,6 +107,11 @@ class VideoFrontEnd {
                                            VideoFrameStats* stats);
   // The submap changed: patches move to the new base (a hand-off) or go (a lost track).
   void follow_closed(const std::vector<Submap>& closed);
+  // Closed submaps enter the recall index once they are old enough.
+  void remember_closed(const std::vector<Submap>& closed);
+  // The state a resumed run needs, from these maps and next id.
+  static SubmapFrontEndState state_of(const std::map<long, StoredPatch>& patches,
+                                      const std::map<long, OrbDescriptor>& descriptors, long next_id);
 
   const PinholeRadTanCamera& camera_;
   VideoFrontEndOptions options_;
@@ -129,6 +140,12 @@ class VideoFrontEnd {
   long closed_count_ = 0;
   std::vector<Eigen::Vector2d> predicted_in_image_;  // this frame's, for detection
   long next_id_ = 0;
+  // The maps and id at the start of this frame (cheap copies: the patches' pixels are shared):
+  // a submap the builder closed before the frame (its filter could not go on) ends at the
+  // previous frame, and its front_end is this.
+  std::map<long, StoredPatch> patches_before_frame_;
+  std::map<long, OrbDescriptor> descriptors_before_frame_;
+  long next_id_before_frame_ = 0;
 };
 
 }  // namespace srslam
