@@ -12,6 +12,8 @@
 #include <chrono>
 #include <filesystem>
 #include <map>
+#include <nlohmann/json.hpp>
+#include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 #include <random>
@@ -185,6 +187,22 @@ TEST_F(VideoResume, ImageFolderAndTruncatedVideoResume) {
       << file_bytes(path("avi_whole.err"));
   ASSERT_GE(submap_count(path("avi_whole")), 2u);
   kill_and_resume(avi_dir, "avi_killed", 1, 10, outputs_of(path("avi_whole")));
+}
+
+// Without --deterministic the resumed run is not bit for bit the uninterrupted one (the global
+// layer's thread decides when it solves), but it completes and passes the rendered loop's own
+// acceptance (tests/test_rendered_loop.cpp): ATE ≤ 1 % of the path, ≥ 97 % of frames tracked.
+TEST_F(VideoResume, AThreadedRunResumesWithinTheSameAccuracy) {
+  const std::string data = rendered();
+  const std::string out = path("threaded");
+  interrupt({"run", "--input", data, "--out", out}, "threaded", [&] { return submap_count(out) >= 2; }, 30, SIGKILL);
+  ASSERT_EQ(run_to_end({"run", "--resume", out}, "threaded_resume"), 0) << file_bytes(path("threaded_resume.err"));
+  std::ifstream in(out + "/summary.json");
+  const nlohmann::json s = nlohmann::json::parse(in);
+  EXPECT_TRUE(s["completed"].get<bool>());
+  EXPECT_EQ(s["frames"].get<long>(), 600);
+  EXPECT_GE(s["frames_tracked"].get<long>(), 582);
+  EXPECT_LE(s["ate"]["ate_percent_of_path"].get<double>(), 1.0);
 }
 
 TEST_F(VideoResume, AChangedInputIsRefused) {
