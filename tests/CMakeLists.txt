@@ -6,7 +6,8 @@ include(GoogleTest)
 # because the sanitized build runs about three times slower: the long lockstep-identity runs and
 # the world generator, whose code the shorter filter, feature and dataset tests also reach.
 set(SRSLAM_NOT_SANITIZED test_filter_identity test_filter_lifecycle_identity test_synthetic_world
-                         test_run_resume test_fault_injection test_bad_input test_frame_faults test_video_resume)
+                         test_run_resume test_fault_injection test_bad_input test_frame_faults test_video_resume
+                         test_batch)
 add_custom_target(sanitize_tests)
 add_dependencies(sanitize_tests srslam)  # test_cli runs the executable
 function(srslam_test name)
@@ -98,6 +99,8 @@ add_dependencies(test_viz_output srslam)  # runs srslam run --viz
 srslam_test(test_refine)
 add_dependencies(test_refine srslam)  # the cached render is made by the executable
 srslam_test(test_video_resume)
+srslam_test(test_batch)
+add_dependencies(test_batch srslam)  # scripts/batch runs the executable
 add_dependencies(test_video_resume srslam)  # runs and kills srslam run
 foreach(t test_bad_input test_frame_faults test_viz_output test_refine test_video_resume)  # tests/support/render_cache.hpp
   target_compile_definitions(${t} PRIVATE SRSLAM_TEST_CACHE="${CMAKE_CURRENT_BINARY_DIR}/render_cache")
