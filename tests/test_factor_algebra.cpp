@@ -138,6 +138,23 @@ TEST(RankOne, DowndateFailureReportsTheFirstIndefiniteRow) {
   EXPECT_TRUE(S.topRows(10).allFinite());
 }
 
+// A pivot left with 1e-7 of its diagonal (relative pivot² 1e-14) loses more digits than the
+// factor has and is refused (kMinRelativePivotSquared); one with 1e-3 of it (1e-6) passes.
+TEST(RankOne, NearlySingularPivotIsRefused) {
+  const Index n = 30;
+  std::mt19937 rng(8);
+  const MatrixXd S0 = random_factor(n, rng);
+  for (const double left2 : {1e-14, 1e-6}) {
+    VectorXd u = VectorXd::Zero(n);
+    u(12) = std::sqrt(1.0 - left2);  // the leading minor of I − uuᵀ at row 12 is left2
+    MatrixXd S = S0;
+    VectorXd v = S0.transpose() * u;
+    const FactorStatus status = downdate_rank1(S, v);
+    EXPECT_EQ(status.ok, left2 > kMinRelativePivotSquared) << left2;
+    if (!status.ok) EXPECT_EQ(status.failed_index, 12);
+  }
+}
+
 TEST(RankOne, NonFiniteInputFailsInsteadOfPropagating) {
   std::mt19937 rng(8);
   MatrixXd S = random_factor(20, rng);
@@ -289,6 +306,33 @@ TEST(RankMDowndate, BlockedAndSequentialFailAtTheSameScale) {
       if (!status.ok) {
         EXPECT_TRUE((blocked.array() == S0.array()).all()) << sigma << " " << name(generators);
       }
+    }
+  }
+}
+
+// One row of A that leaves its pivot δ² = 1e-14 of its scale (definite, but with no digits to
+// spare) is refused by both forms at that row (kMinRelativePivotSquared); at 1e-6 both pass.
+TEST(RankMDowndate, BothFormsRefuseANearlySingularRow) {
+  const Index n = 60;
+  const Index m = 8;
+  std::mt19937 rng(32);
+  const MatrixXd S0 = random_factor(n, rng);
+  for (const double left2 : {1e-14, 1e-6}) {
+    MatrixXd A = 0.01 * gaussian(n, m, rng);
+    A.row(20).setZero();
+    for (Index r = 0; r < 20; ++r) A.row(r).setZero();  // nothing before it: its δ² is 1 − |a|²
+    A.col(3).setZero();  // and nothing after it in its direction
+    A(20, 3) = std::sqrt(1.0 - left2);
+    const bool expected = left2 > kMinRelativePivotSquared;
+    MatrixXd sequential = S0;
+    const FactorStatus s_status = downdate_rank_m_sequential(sequential, S0.transpose() * A);
+    EXPECT_EQ(s_status.ok, expected) << left2;
+    if (!s_status.ok) EXPECT_EQ(s_status.failed_index, 20) << left2;
+    for (const auto generators : kBothPasses) {
+      MatrixXd blocked = S0;
+      const FactorStatus b_status = downdate_rank_m_blocked(blocked, A, 16, generators);
+      EXPECT_EQ(b_status.ok, expected) << left2 << " " << name(generators);
+      if (!b_status.ok) EXPECT_EQ(b_status.failed_index, 20) << left2 << " " << name(generators);
     }
   }
 }

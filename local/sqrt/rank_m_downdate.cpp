@@ -116,7 +116,7 @@ FactorStatus semiseparable_generators(const MatrixXd& A, SemiseparableFactor* ou
     const double w_norm = w.norm();
     // (1 − ‖w‖)(1 + ‖w‖) keeps the relative accuracy of δ² near the failure point.
     const double delta2 = (1.0 - w_norm) * (1.0 + w_norm);
-    if (!(delta2 > 0.0) || !std::isfinite(delta2)) return FactorStatus::failure(j);
+    if (!(delta2 > kMinRelativePivotSquared) || !std::isfinite(delta2)) return FactorStatus::failure(j);
     const double delta = std::sqrt(delta2);
     z = w;
     solve_lower_transposed(L, inverse_diagonal, z);
@@ -144,7 +144,7 @@ Index cholesky_columns_in_place(Eigen::Ref<MatrixXd> P) {
       P.col(k).tail(below).noalias() -= P.bottomLeftCorner(below, k) * P.row(k).head(k).transpose();
     }
     const double pivot = P(k, k);
-    if (!(pivot > 0.0) || !std::isfinite(pivot)) return k;
+    if (!(pivot > kMinRelativePivotSquared) || !std::isfinite(pivot)) return k;
     P.col(k).tail(below) *= 1.0 / std::sqrt(pivot);
     P(k, k) = std::sqrt(pivot);
   }

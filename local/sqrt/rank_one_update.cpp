@@ -42,7 +42,8 @@ FactorStatus downdate_rows(Eigen::Ref<Eigen::MatrixXd> S, Eigen::Ref<Eigen::Vect
     }
     // (s − v)(s + v) keeps the relative accuracy that s² − v² loses when |v| ≈ s.
     const double pivot2 = (sjj - vj) * (sjj + vj);
-    if (!(sjj > 0.0) || !(pivot2 > 0.0) || !std::isfinite(pivot2)) return FactorStatus::failure(j);
+    if (!(sjj > 0.0) || !(pivot2 > kMinRelativePivotSquared * sjj * sjj) || !std::isfinite(pivot2))
+      return FactorStatus::failure(j);
     const double r = std::sqrt(pivot2);
     const double c = r / sjj;
     const double t = vj / sjj;
