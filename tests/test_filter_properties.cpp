@@ -249,6 +249,37 @@ TEST(AdditiveNoise, CubatureWeightsDifferFromTheAugmentedForm) {
   EXPECT_GT(rel(srukf.covariance(), o.P), 1e-7);
 }
 
+// Predicted measurements belong to the state they were predicted from: after an update (or a
+// motion step) a second update without predicting again is refused, in every filter, and the
+// state is left as it was; predicting again makes it possible.
+TEST(PredictedMeasurements, AnUpdateNeedsAPredictionOfTheCurrentState) {
+  const PinholeRadTanCamera camera(synthetic_camera(true));
+  for (const std::string name : {"ekf", "ukf", "srukf_dense", "srukf"}) {
+    std::mt19937_64 rng(45);
+    Scene sc = make_scene(rng, 8, 2.0, 5.0, 0.05);
+    const Eigen::Index c = sc.state.layout.camera_offset();
+    const Eigen::MatrixXd S0 = random_upper_factor(rng, column_scales(c, 0.05, 0.01, 0.005, 0.1, 0.1), 0.5);
+    const std::vector<size_t> entries = {1, 3, 4, 6};
+    const Eigen::VectorXd z = measure(camera, sc, entries, 0.8, rng);
+    FilterOptions fo;
+    fo.sigma_pixel_px = 0.8;
+    const std::unique_ptr<Filter> f = make_filter(name, camera, fo);
+    f->initialise(sc.state, S0.transpose() * S0);
+    f->predict_measurements(targets_of(entries));
+    ASSERT_TRUE(f->update(all_of(entries.size()), z, StepForm::configured).ok) << name;
+    const Eigen::VectorXd after = f->mean();
+    const StepResult again = f->update(all_of(entries.size()), z, StepForm::configured);
+    EXPECT_FALSE(again.ok) << name;
+    EXPECT_NE(again.what.find("not predicted"), std::string::npos) << name << ": " << again.what;
+    EXPECT_EQ(f->mean(), after) << name;
+    f->predict_measurements(targets_of(entries));
+    ASSERT_TRUE(f->predict(1.0 / 30.0).ok) << name;
+    EXPECT_FALSE(f->update(all_of(entries.size()), z, StepForm::configured).ok) << name << ": after the motion step";
+    f->predict_measurements(targets_of(entries));
+    EXPECT_TRUE(f->update(all_of(entries.size()), z, StepForm::configured).ok) << name;
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // 3. Linear models: EKF ≡ UKF ≡ SRUKF
 

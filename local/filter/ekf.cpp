@@ -17,6 +17,8 @@ void EkfFilter::initialise(const FilterState& state, const Eigen::MatrixXd& P) {
 }
 
 StepResult EkfFilter::predict(double dt, StepForm) {
+  rows_.clear();  // the predicted measurements were of the state before the motion
+  predictable_.clear();
   const Eigen::Index N = P_.rows(), c = N - kCameraDim;
   const Vector12d cam = state_.x.segment<12>(c);
   const Eigen::Matrix3d R_next = next_reference_rotation(state_.R_E, cam, dt);
@@ -130,6 +132,8 @@ StepResult EkfFilter::update(const std::vector<size_t>& chosen, const Eigen::Vec
   const Eigen::MatrixXd W = llt.matrixL().solve(PHt.transpose()).transpose();
   state_.x.noalias() += W * llt.matrixL().solve(innov);
   P_.selfadjointView<Eigen::Lower>().rankUpdate(W, -1.0);
+  rows_.clear();  // linearised at the state before this update: another update predicts again
+  predictable_.clear();
   return r;
 }
 

@@ -26,6 +26,7 @@ StepResult UnscentedFilter::run_with_recovery(StepForm form, Attempt attempt) {
 }
 
 StepResult UnscentedFilter::predict(double dt, StepForm form) {
+  forget_predicted_measurements();  // of the state before the motion
   const Eigen::Index c = state_.layout.camera_offset();
   const long La = static_cast<long>(state_.x.size()) + kProcessNoiseDim;
   const Eigen::Matrix<double, 6, 6> SQ =
@@ -80,7 +81,7 @@ StepResult UnscentedFilter::update(const std::vector<size_t>& chosen, const Eige
   const long N = static_cast<long>(state_.x.size());
   const long every = options_.inject_update_failure_every;
   const bool inject = every > 0 && ++updates_ % every == 0;
-  return run_with_recovery(form, [&](bool central, std::string* why) {
+  const StepResult result = run_with_recovery(form, [&](bool central, std::string* why) {
     if (inject && !central) {
       *why = "injected downdate failure (inject_update_failure_every = " + std::to_string(every) + ")";
       return false;
@@ -89,6 +90,10 @@ StepResult UnscentedFilter::update(const std::vector<size_t>& chosen, const Eige
     const MeasurementDeviations d = measurement_deviations(projections_, cols, w);
     return update_state(d, w, z - d.mean, why);
   });
+  // The projections were of the state before this update: another update must predict again
+  // (it is refused as "not predicted" otherwise), never reuse them against the new state.
+  forget_predicted_measurements();
+  return result;
 }
 
 }  // namespace srslam
