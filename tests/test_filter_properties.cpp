@@ -228,16 +228,32 @@ TEST(AdditiveNoise, PaperWeightsEqualTheAugmentedNoiseUpdate) {
   }
 }
 
+// Eight features seen from a camera with a correlated prior, four of them measured at 0.8 px.
+struct FourMeasured {
+  Scene scene;
+  Eigen::MatrixXd S0;
+  std::vector<size_t> entries = {1, 3, 4, 6};
+  Eigen::VectorXd z;
+};
+FourMeasured four_measured(const PinholeRadTanCamera& camera, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  FourMeasured m;
+  m.scene = make_scene(rng, 8, 2.0, 5.0, 0.05);
+  const Eigen::Index c = m.scene.state.layout.camera_offset();
+  m.S0 = random_upper_factor(rng, column_scales(c, 0.05, 0.01, 0.005, 0.1, 0.1), 0.5);
+  m.z = measure(camera, m.scene, m.entries, 0.8, rng);
+  return m;
+}
+
 // The counter-check that the identity above is not vacuous: with weights that depend on L
 // (cubature, W_i = 1/(2L)), augmenting is a different filter (§4 item 2).
 TEST(AdditiveNoise, CubatureWeightsDifferFromTheAugmentedForm) {
   const PinholeRadTanCamera camera(synthetic_camera(true));
-  std::mt19937_64 rng(44);
-  Scene sc = make_scene(rng, 8, 2.0, 5.0, 0.05);
-  const Eigen::Index c = sc.state.layout.camera_offset();
-  const Eigen::MatrixXd S0 = random_upper_factor(rng, column_scales(c, 0.05, 0.01, 0.005, 0.1, 0.1), 0.5);
-  const std::vector<size_t> entries = {1, 3, 4, 6};
-  const Eigen::VectorXd z = measure(camera, sc, entries, 0.8, rng);
+  const FourMeasured m = four_measured(camera, 44);
+  const Scene& sc = m.scene;
+  const Eigen::MatrixXd& S0 = m.S0;
+  const std::vector<size_t>& entries = m.entries;
+  const Eigen::VectorXd& z = m.z;
   FilterOptions fo;
   fo.sigma_scheme = parse_sigma_scheme("cubature");
   fo.sigma_pixel_px = 0.8;
@@ -255,16 +271,13 @@ TEST(AdditiveNoise, CubatureWeightsDifferFromTheAugmentedForm) {
 TEST(PredictedMeasurements, AnUpdateNeedsAPredictionOfTheCurrentState) {
   const PinholeRadTanCamera camera(synthetic_camera(true));
   for (const std::string name : {"ekf", "ukf", "srukf_dense", "srukf"}) {
-    std::mt19937_64 rng(45);
-    Scene sc = make_scene(rng, 8, 2.0, 5.0, 0.05);
-    const Eigen::Index c = sc.state.layout.camera_offset();
-    const Eigen::MatrixXd S0 = random_upper_factor(rng, column_scales(c, 0.05, 0.01, 0.005, 0.1, 0.1), 0.5);
-    const std::vector<size_t> entries = {1, 3, 4, 6};
-    const Eigen::VectorXd z = measure(camera, sc, entries, 0.8, rng);
+    const FourMeasured m = four_measured(camera, 45);
+    const std::vector<size_t>& entries = m.entries;
+    const Eigen::VectorXd& z = m.z;
     FilterOptions fo;
     fo.sigma_pixel_px = 0.8;
     const std::unique_ptr<Filter> f = make_filter(name, camera, fo);
-    f->initialise(sc.state, S0.transpose() * S0);
+    f->initialise(m.scene.state, m.S0.transpose() * m.S0);
     f->predict_measurements(targets_of(entries));
     ASSERT_TRUE(f->update(all_of(entries.size()), z, StepForm::configured).ok) << name;
     const Eigen::VectorXd after = f->mean();
