@@ -135,6 +135,50 @@ TEST(BundleAdjustment, RefinedIntrinsicsComeBackFromAWrongStart) {
   EXPECT_EQ(s.problem.intrinsics.p1, 0.0);  // held
 }
 
+// A camera gliding at constant velocity past a wall, pixels with 2 px of noise: the
+// constant-velocity prior (the filter's model) brings the cameras closer to the truth than the
+// pixels alone, and leaves the reprojection RMS at the noise.
+TEST(BundleAdjustment, MotionPriorHelpsAConstantVelocityCamera) {
+  std::mt19937_64 rng(12);
+  std::normal_distribution<double> unit;
+  std::uniform_real_distribution<double> lateral(-2.0, 2.0), depth(3.5, 4.5);
+  BundleProblem p;
+  p.intrinsics = test_camera();
+  std::vector<SE3> truth;
+  for (int k = 0; k < 15; ++k) {
+    truth.emplace_back(SO3(), Eigen::Vector3d(0.1 * k, 0.0, 0.0));
+    p.timestamps_s.push_back(0.1 * k);
+  }
+  p.motion_chains = {{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14}};
+  std::vector<Eigen::Vector3d> points;
+  for (int i = 0; i < 60; ++i) points.emplace_back(lateral(rng) + 0.7, lateral(rng), depth(rng));
+  const double pin[4] = {p.intrinsics.fx, p.intrinsics.fy, p.intrinsics.cx, p.intrinsics.cy};
+  const double dist[5] = {p.intrinsics.k1, p.intrinsics.k2, 0, 0, 0};
+  for (std::size_t k = 0; k < truth.size(); ++k)
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      const Eigen::Vector3d Xc = truth[k].inverse() * points[i];
+      double uv[2];
+      project_pinhole_radtan(pin, dist, Xc.data(), uv);
+      p.observations.push_back({k, i, Eigen::Vector2d(uv[0] + 2.0 * unit(rng), uv[1] + 2.0 * unit(rng))});
+    }
+  p.T_W_C = truth;
+  for (std::size_t k = 1; k + 1 < truth.size(); ++k)
+    p.T_W_C[k] = SE3(truth[k].rotation(), truth[k].translation() + 0.03 * Eigen::Vector3d(unit(rng), unit(rng), unit(rng)));
+  p.points = points;
+  BundleProblem with_prior = p;
+  BundleOptions o;
+  o.pixel_sigma_px = 2.0;
+  const BundleReport alone = bundle_adjust(&p, o);
+  o.motion_sigma_acc = 0.5;
+  const BundleReport prior = bundle_adjust(&with_prior, o);
+  ASSERT_TRUE(alone.usable && prior.usable);
+  const double e_alone = position_rms(p.T_W_C, truth), e_prior = position_rms(with_prior.T_W_C, truth);
+  std::printf("  cameras %.4f m from the pixels alone, %.4f m with the motion prior; RMS %.2f / %.2f px\n", e_alone,
+              e_prior, alone.rms_after_px, prior.rms_after_px);
+  EXPECT_LT(e_prior, 0.7 * e_alone);
+  EXPECT_LT(prior.rms_after_px, 1.1 * 2.0 * std::sqrt(2.0));
+}
+
 TEST(BundleAdjustment, BadInputIsAStatus) {
   Scene s = make_scene(0.5, 5);
   BundleProblem one = s.problem;

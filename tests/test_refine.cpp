@@ -70,7 +70,7 @@ class Refine : public TempDirTest {
 };
 
 // The rendered room (600 frames, one loop): the refined trajectory is at least three times
-// closer to the truth than the online one (2026-12-22: 0.076 against 0.25 % of the path), the
+// closer to the truth than the online one (2026-12-22: 0.075 against 0.25 % of the path), the
 // keyframes' reprojection errors fall, and the COLMAP model holds what the summary counts.
 TEST_F(Refine, RenderedLoopRefinesToAThirdOfTheOnlineError) {
   const std::string data = cached_render(
@@ -125,7 +125,7 @@ TEST_F(Refine, RenderedLoopRefinesToAThirdOfTheOnlineError) {
 // A synthetic loop (exact associations, σ = 0.5 px per axis): the keyframes' reprojection RMS
 // after the solve is the noise's (a 2D error has RMS σ·√2, less what the fit absorbs). Its ATE
 // is printed, not asserted: on synthetic loops the refined trajectory is worse than the online
-// one (2026-12-22: 0.37 against 0.074 % here; docs/findings.md).
+// one (2026-12-22: 0.23 against 0.074 % here; docs/findings.md).
 TEST_F(Refine, SyntheticLoopReachesTheImageNoise) {
   SimulateCommandOptions sim;
   sim.scenario = "loop";

@@ -17,6 +17,8 @@ void add_refine_options(CLI::App* sub, RefineOptions* o) {
   sub->add_option("--max-iterations", o->max_iterations, "Levenberg-Marquardt iterations of the bundle adjustment")
       ->check(CLI::PositiveNumber);
   sub->add_flag("--refine-intrinsics", o->refine_intrinsics, "Also refine fx, fy, cx, cy, k1, k2");
+  sub->add_flag("!--no-motion-prior", o->motion_prior,
+                "Leave out the filter's constant-velocity model between consecutive keyframes (the pixels alone)");
 }
 
 void add_refine_command(CLI::App& app) {

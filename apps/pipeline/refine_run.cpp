@@ -171,8 +171,12 @@ RefineProblem build_problem(const FinishedRun& run, const Tracks& tracks, const 
       f.online = world_camera_pose(W * base->second, s.frame_poses_base[j]);
       r.frames.push_back(f);
     }
+    // A submap that starts afresh (no previous one) breaks the camera's motion.
+    if (s.previous_id < 0 || r.bundle.motion_chains.empty()) r.bundle.motion_chains.emplace_back();
     for (const std::size_t j : keys) {
       const std::size_t camera = r.bundle.T_W_C.size();
+      r.bundle.timestamps_s.push_back(r.frames[first + j].timestamp_s);
+      r.bundle.motion_chains.back().push_back(camera);
       r.frames[first + j].keyframe = static_cast<long>(camera);
       r.keyframe_frame.push_back(static_cast<long>(first + j));
       r.bundle.T_W_C.push_back(r.frames[first + j].online);
@@ -381,6 +385,10 @@ int run_refine(const RefineOptions& o) {
     bo.max_iterations = o.max_iterations;
     bo.threads = o.threads;
     bo.refine_intrinsics = o.refine_intrinsics;
+    if (o.motion_prior) {
+      bo.motion_sigma_acc = run.in.cfg.local.filter_options.motion.sigma_acc_mps2;
+      bo.frame_interval_s = 1.0 / run.in.data.calibration.fps;
+    }
     ProgressBar progress(o.max_iterations, o.progress && stderr_is_terminal());
     bo.on_iteration = [&](int iteration, double cost) {
       char note[64];

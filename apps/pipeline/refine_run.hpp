@@ -22,6 +22,10 @@ struct RefineOptions {
   double outlier_sigmas = 2.45;
   int max_iterations = 100;
   bool refine_intrinsics = false;   // fx fy cx cy k1 k2
+  // The filter's constant-velocity model as a prior between consecutive keyframes, at the
+  // run's own filter.sigma_acc_mps2 (global/refine/bundle_adjustment.hpp). It measured
+  // better on every run of docs/results.md (synthetic loop seed 1: 0.061 → 0.044 %).
+  bool motion_prior = true;
   bool colmap_only = false;         // no refinement: the run's own map as a COLMAP model
   bool progress = true;             // drawn only when stderr is a terminal
   int threads = 2;

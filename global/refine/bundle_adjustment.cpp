@@ -55,6 +55,24 @@ struct CentreDistanceResidual {
   }
 };
 
+// (c₂ − c₁)/T₂ − (c₁ − c₀)/T₁ over its σ, c the camera centres of three keyframes in time
+// order: the change of the mean velocity between two adjacent intervals.
+struct VelocityChangeResidual {
+  double T1 = 1.0, T2 = 1.0, inverse_sigma = 1.0;
+  template <typename T>
+  bool operator()(const T* q0, const T* t0, const T* q1, const T* t1, const T* q2, const T* t2, T* r) const {
+    const auto centre = [](const T* q_cw, const T* t_cw) {
+      const Eigen::Map<const Eigen::Quaternion<T>> q(q_cw);
+      const Eigen::Map<const Eigen::Matrix<T, 3, 1>> t(t_cw);
+      return Eigen::Matrix<T, 3, 1>(-(q.conjugate() * t));
+    };
+    const Eigen::Matrix<T, 3, 1> c0 = centre(q0, t0), c1 = centre(q1, t1), c2 = centre(q2, t2);
+    const Eigen::Matrix<T, 3, 1> dv = (c2 - c1) / T(T2) - (c1 - c0) / T(T1);
+    for (int k = 0; k < 3; ++k) r[k] = dv[k] * T(inverse_sigma);
+    return true;
+  }
+};
+
 class IterationReporter final : public ceres::IterationCallback {
  public:
   explicit IterationReporter(const std::function<void(int, double)>& f) : f_(f) {}
@@ -157,6 +175,23 @@ BundleReport bundle_adjust(BundleProblem* p, const BundleOptions& options) {
       new ceres::AutoDiffCostFunction<CentreDistanceResidual, 1, 4, 3>(new CentreDistanceResidual{c0, d0, 1e6 / d0}),
       nullptr, poses[far].q.data(), poses[far].t.data());
 
+  if (options.motion_sigma_acc > 0.0 && p->timestamps_s.size() == poses.size()) {
+    // White-noise acceleration of σ per frame interval: the mean velocities of two adjacent
+    // intervals differ with variance σ²·δt·(T₁ + T₂)/2.
+    const double q = options.motion_sigma_acc * options.motion_sigma_acc * options.frame_interval_s;
+    for (const std::vector<std::size_t>& chain : p->motion_chains)
+      for (std::size_t i = 2; i < chain.size(); ++i) {
+        const std::size_t a = chain[i - 2], b = chain[i - 1], c = chain[i];
+        if (!camera_used[a] || !camera_used[b] || !camera_used[c]) continue;
+        const double T1 = p->timestamps_s[b] - p->timestamps_s[a], T2 = p->timestamps_s[c] - p->timestamps_s[b];
+        if (!(T1 > 0.0) || !(T2 > 0.0)) continue;
+        problem.AddResidualBlock(
+            new ceres::AutoDiffCostFunction<VelocityChangeResidual, 3, 4, 3, 4, 3, 4, 3>(
+                new VelocityChangeResidual{T1, T2, 1.0 / std::sqrt(q * 0.5 * (T1 + T2))}),
+            nullptr, poses[a].q.data(), poses[a].t.data(), poses[b].q.data(), poses[b].t.data(), poses[c].q.data(),
+            poses[c].t.data());
+      }
+  }
   for (std::size_t k = 0; k < poses.size(); ++k) {
     if (!camera_used[k]) continue;
     problem.SetManifold(poses[k].q.data(), &quaternion);

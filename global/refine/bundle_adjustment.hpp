@@ -31,6 +31,10 @@ struct BundleProblem {
   std::vector<SE3> T_W_C;                 // keyframe poses, camera → world
   std::vector<Eigen::Vector3d> points;    // world
   std::vector<BundleObservation> observations;
+  // Optional, for the motion prior: each keyframe's time, and runs of keyframes (indices, in
+  // time order) along which the camera moved without a break.
+  std::vector<double> timestamps_s;
+  std::vector<std::vector<std::size_t>> motion_chains;
 };
 
 struct BundleOptions {
@@ -40,6 +44,12 @@ struct BundleOptions {
   int threads = 1;
   // Also refine fx, fy, cx, cy, k1, k2 (p1, p2, k3 stay).
   bool refine_intrinsics = false;
+  // The filter's constant-velocity model between consecutive keyframes of a motion chain: the
+  // mean velocities of two adjacent intervals differ by white-noise acceleration of this σ
+  // (world units per s², per axis, applied at the filter's frame interval frame_interval_s).
+  // ≤ 0: no motion prior, the pixels alone.
+  double motion_sigma_acc = 0.0;
+  double frame_interval_s = 1.0 / 30.0;
   std::function<void(int iteration, double cost)> on_iteration;  // optional, after each step
 };
 
