@@ -1,6 +1,7 @@
 // Crash safety of `srslam run` on image inputs: a rendered video with a revisit is killed with
 // SIGKILL before its first close, between closes and right after a close (while the inline
-// global layer solves), an image folder and a truncated video once each; `srslam run --resume`
+// global layer solves), an image folder, a TUM and an EuRoC layout and a truncated video once
+// each; `srslam run --resume`
 // then finishes with trajectory*.txt, map.ply and every submap file byte-identical to the run
 // that was never interrupted (--deterministic), and no file the killed run left is changed.
 // Also: a resumed run killed again resumes again; SIGTERM stops a run cleanly ("completed":
@@ -46,7 +47,7 @@ std::map<std::string, std::string> outputs_of(const std::string& out) {
 }
 
 class VideoResume : public TempDirTest {
- protected:
+ public:
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
 
   int run_to_end(const std::vector<std::string>& args, const std::string& log) {
@@ -160,13 +161,47 @@ TEST_F(VideoResume, SigtermStopsCleanlyAndTheRunResumes) {
   EXPECT_TRUE(outputs_of(out) == outputs_of(path("whole")));
 }
 
-TEST_F(VideoResume, ImageFolderAndTruncatedVideoResume) {
+// An uninterrupted run of `input`, then one killed after its first close and resumed: the same bytes.
+void expect_resumes(VideoResume* t, const std::string& input, const std::string& name) {
+  ASSERT_EQ(t->run_to_end({"run", "--input", input, "--out", t->path(name + "_whole"), "--deterministic"}, name + "_whole"), 0)
+      << file_bytes(t->path(name + "_whole.err"));
+  ASSERT_GE(submap_count(t->path(name + "_whole")), 2u) << name;
+  t->kill_and_resume(input, name + "_killed", 1, 10, outputs_of(t->path(name + "_whole")));
+}
+
+TEST_F(VideoResume, EveryImageLayoutAndATruncatedVideoResume) {
   const std::string data = rendered();
   const std::string folder = image_folder(data, 300);
-  ASSERT_EQ(run_to_end({"run", "--input", folder, "--out", path("folder_whole"), "--deterministic"}, "folder_whole"), 0)
-      << file_bytes(path("folder_whole.err"));
-  ASSERT_GE(submap_count(path("folder_whole")), 2u);
-  kill_and_resume(folder, "folder_killed", 1, 10, outputs_of(path("folder_whole")));
+  expect_resumes(this, folder, "folder");
+
+  // A TUM RGB-D layout (rgb.txt, rgb/) and an EuRoC one (mav0/cam0/data.csv, sensor.yaml) of
+  // the same frames.
+  const std::string tum = path("tum"), euroc = path("euroc");
+  fs::create_directories(tum + "/rgb");
+  fs::create_directories(euroc + "/mav0/cam0/data");
+  std::ofstream rgb(tum + "/rgb.txt"), csv(euroc + "/mav0/cam0/data.csv");
+  rgb << "# timestamp filename\n";
+  csv << "#timestamp [ns],filename\n";
+  for (int i = 0; i < 300; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "%06d.png", i);
+    fs::copy_file(folder + "/" + name, tum + "/rgb/" + name);
+    const long long ns = 1403636579000000000LL + 33333333LL * i;
+    fs::copy_file(folder + "/" + name, euroc + "/mav0/cam0/data/" + std::to_string(ns) + ".png");
+    char stamp[32];
+    std::snprintf(stamp, sizeof stamp, "%.6f", 1305031102.0 + i / 30.0);
+    rgb << stamp << " rgb/" << name << "\n";
+    csv << ns << "," << ns << ".png\n";
+  }
+  rgb.close();
+  csv.close();
+  fs::copy_file(data + "/calib.yaml", tum + "/calib.yaml");
+  std::ofstream(euroc + "/mav0/cam0/sensor.yaml")
+      << "%YAML:1.0\nsensor_type: camera\nrate_hz: 30\nresolution: [640, 480]\ncamera_model: pinhole\n"
+      << "intrinsics: [457.00736215747668, 457.00736215747668, 319.5, 239.5]\n"
+      << "distortion_model: radial-tangential\ndistortion_coefficients: [0.0, 0.0, 0.0, 0.0]\n";
+  expect_resumes(this, tum, "tum");
+  expect_resumes(this, euroc, "euroc");
 
   // An MJPG AVI of the same frames, cut in half: the run stops where decoding stops.
   const std::string avi_dir = path("avi");
