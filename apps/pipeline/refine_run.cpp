@@ -132,6 +132,7 @@ Tracks build_tracks(const FinishedRun& run) {
 struct RunFrame {
   long submap = 0;
   std::size_t index = 0;  // into the submap's frames
+  long frame = 0;         // the run's frame number (the source's index)
   double timestamp_s = 0.0;
   SE3 online;             // T_W_C from the run's bases
   long keyframe = -1;     // index into the problem's cameras
@@ -167,6 +168,7 @@ RefineProblem build_problem(const FinishedRun& run, const Tracks& tracks, const 
       RunFrame f;
       f.submap = s.id;
       f.index = j;
+      f.frame = s.first_frame + static_cast<long>(j);
       f.timestamp_s = j < s.frame_timestamps_s.size() ? s.frame_timestamps_s[j] : 0.0;
       f.online = world_camera_pose(W * base->second, s.frame_poses_base[j]);
       r.frames.push_back(f);
@@ -308,11 +310,7 @@ long write_keyframe_images(FinishedRun& run, const RefineProblem& r, const std::
   if (!run.in.video) return 0;
   std::map<long, std::size_t> camera_of_frame;  // the run's frame number → camera
   for (std::size_t k = 0; k < r.keyframe_frame.size(); ++k) {
-    const RunFrame& f = r.frames[static_cast<std::size_t>(r.keyframe_frame[k])];
-    const Submap* s = nullptr;
-    for (const Submap& x : run.submaps)
-      if (x.id == f.submap) s = &x;
-    camera_of_frame.emplace(s->first_frame + static_cast<long>(f.index), k);
+    camera_of_frame.emplace(r.frames[static_cast<std::size_t>(r.keyframe_frame[k])].frame, k);
   }
   ensure_directory(dir);
   long written = 0;
@@ -365,10 +363,8 @@ int run_refine(const RefineOptions& o) {
   const std::vector<SE3> online_keyframes = problem.bundle.T_W_C;
   std::vector<std::string> names;
   for (const long f : problem.keyframe_frame) {
-    const RunFrame& frame = problem.frames[static_cast<std::size_t>(f)];
     char name[48];
-    std::snprintf(name, sizeof name, "frame_%06ld.png",
-                  run.submaps[0].first_frame + static_cast<long>(&frame - problem.frames.data()));
+    std::snprintf(name, sizeof name, "frame_%06ld.png", problem.frames[static_cast<std::size_t>(f)].frame);
     names.emplace_back(name);
   }
   const std::string out = o.run_dir + "/refined";

@@ -115,10 +115,10 @@ double reprojection_error_px(const CameraIntrinsics& intrinsics, const SE3& T_W_
                              const Eigen::Vector2d& pixel) {
   const Eigen::Vector3d Xc = T_W_C.inverse() * X_w;
   if (!(Xc.z() > PinholeRadTanCamera::kMinDepth)) return std::numeric_limits<double>::quiet_NaN();
-  const double pinhole[4] = {intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy};
-  const double dist[5] = {intrinsics.k1, intrinsics.k2, intrinsics.p1, intrinsics.p2, intrinsics.k3};
+  double K[kIntrinsicsBlockSize];
+  intrinsics_to_block(intrinsics, K);
   double uv[2];
-  project_pinhole_radtan(pinhole, dist, Xc.data(), uv);
+  project_pinhole_radtan(K, K + 4, Xc.data(), uv);
   return std::hypot(uv[0] - pixel.x(), uv[1] - pixel.y());
 }
 
