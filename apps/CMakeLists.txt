@@ -20,6 +20,8 @@ add_library(srslam_apps
   pipeline/run_manifest.cpp
   pipeline/frame_prefetcher.cpp
   pipeline/video_run_loop.cpp
+  pipeline/video_tracker.cpp
+  pipeline/tracking_session.cpp
   pipeline/frame_annotation.cpp
   pipeline/viz_sinks.cpp
   experiments/nees_experiment.cpp

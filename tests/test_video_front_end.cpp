@@ -14,6 +14,8 @@
 #include "apps/pipeline/pipeline_config.hpp"
 #include "apps/pipeline/run_pipeline.hpp"
 #include "common/calibration_io.hpp"
+#include "apps/pipeline/frame_prefetcher.hpp"
+#include "apps/pipeline/tracking_session.hpp"
 #include "apps/pipeline/video_run_loop.hpp"
 #include "tests/support/plane_scene.hpp"
 #include "tests/support/test_support.hpp"
@@ -77,18 +79,20 @@ TEST(VideoFrontEnd, TracksTheFirstFramesOfLabWall) {
   const std::filesystem::path video = std::filesystem::path(data_dir()) / "lab_wall" / "lab_wall.mp4";
   if (!std::filesystem::exists(video)) GTEST_SKIP() << video.string() << " not found (set SRSLAM_DATA)";
   VideoInput in = open_video_input(video.string(), "", 0.0);
-  const PinholeRadTanCamera camera(in.calibration);
   PipelineConfig cfg = video_pipeline_defaults();
-  SubmapBuilder builder(camera, cfg.local);
-  ProgressBar progress(0, false);
-  std::vector<FrameTime> frame_times;
-  std::vector<Submap> submaps;
-  const VideoLoopResult r = run_video_frames(
-      in, camera, builder, cfg.video, cfg.local.tracker.map, 150,
-      [&](std::vector<Submap> c) {
-        for (Submap& s : c) submaps.push_back(std::move(s));
-      },
-      progress, &frame_times);
+  TrackingSessionOptions so;
+  so.deterministic = true;
+  TrackingSession session(in.calibration, cfg, so);
+  FramePrefetcher frames(*in.source, 150);
+  Frame f;
+  double last_t = 0;
+  while (frames.next(&f)) {
+    session.track_image(f.index, f.timestamp_s, f.gray);
+    last_t = f.timestamp_s;
+  }
+  session.finish();
+  const VideoLoopResult r = session.video_result();
+  const std::vector<FrameTime>& frame_times = session.image_frames().frame_times;
   EXPECT_EQ(r.frames, 150);
   ASSERT_EQ(frame_times.size(), 150u);
   EXPECT_EQ(frame_times.front().frame, 0);
@@ -97,8 +101,10 @@ TEST(VideoFrontEnd, TracksTheFirstFramesOfLabWall) {
   EXPECT_FALSE(r.truncated);
   EXPECT_GE(r.frames_tracked, 140);
   EXPECT_GT(r.totals.found, 0);
-  ASSERT_FALSE(submaps.empty());
-  EXPECT_EQ(submaps.back().last_frame, 149);
+  ASSERT_GT(session.submaps_closed(), 0);
+  const Trajectory t = session.trajectory();
+  ASSERT_FALSE(t.empty());
+  EXPECT_DOUBLE_EQ(t.back().timestamp_s, last_t);
 }
 
 }  // namespace

@@ -45,12 +45,22 @@ void GlobalWorker::process(Submap submap, bool more_queued) {
   // A record the mapper refused (duplicate id, non-finite end pose) stays out of the join too.
   if (joining_enabled_ && (u.status == GlobalUpdateStatus::kOk || u.status == GlobalUpdateStatus::kSolverFailure))
     joiner_.add(std::move(submap));
+  Snapshot now;
+  for (const long id : mapper_.base_ids())
+    if (const auto T = mapper_.base_pose(id)) now.bases[id] = *T;
+  for (const LoopEdge& e : mapper_.accepted_loop_edges()) now.loops.emplace_back(e.old_id, e.new_id);
   {
     std::lock_guard<std::mutex> lock(mutex_);
     updates_.push_back(std::move(u));
+    snapshot_ = std::move(now);
   }
   join_due_ = joining_enabled_ && join_after_loops_ && (join_due_ || loop_accepted);
   if (join_due_ && !more_queued) join_now();
+}
+
+GlobalWorker::Snapshot GlobalWorker::snapshot() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return snapshot_;
 }
 
 void GlobalWorker::loop() {

@@ -13,8 +13,10 @@
 // at once, so deterministic runs make the same solves in the same order.
 #include <condition_variable>
 #include <deque>
+#include <map>
 #include <mutex>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "global/mapper/global_mapper.hpp"
@@ -35,7 +37,18 @@ class GlobalWorker {
   // the joiner are then safe to read.
   const GlobalMapper& finish();
   const SubmapJoiner& joiner() const { return joiner_; }
+  // After finish() only.
+  const GlobalMapper& mapper() const { return mapper_; }
   const std::vector<GlobalUpdate>& updates() const { return updates_; }
+
+  // What the layer has placed so far, safe to read from the tracker's thread while the worker
+  // runs: a copy taken after each submap's update (the pose graph's bases in the first base's
+  // frame, and the accepted loops as old → new base ids).
+  struct Snapshot {
+    std::map<long, Sim3> bases;
+    std::vector<std::pair<long, long>> loops;
+  };
+  Snapshot snapshot() const;
 
  private:
   void loop();
@@ -52,8 +65,9 @@ class GlobalWorker {
   bool join_due_ = false;
   bool finished_ = false;
   std::vector<GlobalUpdate> updates_;
+  Snapshot snapshot_;  // under mutex_
   std::deque<Submap> queue_;
-  std::mutex mutex_;
+  mutable std::mutex mutex_;
   std::condition_variable wake_;
   bool stopping_ = false;
   std::thread thread_;

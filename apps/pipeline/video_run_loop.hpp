@@ -1,15 +1,11 @@
 #pragma once
-// The per-frame loop of `srslam run` on a video or an image sequence: frames from a source
-// (decoded on their own thread), through the video front end and the submap builder; closed
-// submaps go to the caller, which owns the global layer and the outputs.
-#include <functional>
+// A video or an image sequence as `srslam run` reads it: the source opened with its calibration
+// and ground truth, and the front end's counters (the per-frame step is video_tracker.hpp).
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
-#include "apps/pipeline/frame_times.hpp"
-#include "apps/pipeline/progress_bar.hpp"
 #include "common/submap.hpp"
 #include "common/trajectory_io.hpp"
 #include "datasets/frame_source.hpp"
@@ -60,11 +56,5 @@ nlohmann::json video_loop_json(const VideoLoopResult& result);
 struct VideoResume {
   std::vector<Submap> done;
 };
-
-VideoLoopResult run_video_frames(VideoInput& input, const PinholeRadTanCamera& camera, SubmapBuilder& builder,
-                                 const VideoFrontEndOptions& options, const MapManagementOptions& map_options,
-                                 long max_frames, const std::function<void(std::vector<Submap>)>& store,
-                                 ProgressBar& progress, std::vector<FrameTime>* frame_times,
-                                 const VideoViewOptions& view = {}, const VideoResume& resume = {});
 
 }  // namespace srslam
