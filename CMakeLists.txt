@@ -17,6 +17,10 @@ option(SRSLAM_FUZZ "Build the libFuzzer targets in tests/fuzz (clang; implies SR
 option(SRSLAM_TSAN "Build with ThreadSanitizer (scripts/tsan: the threaded pipeline's tests)" OFF)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+# The internal libraries are linked into the shared libsrslam (apps/system) and the Python module.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d features2d flann highgui)

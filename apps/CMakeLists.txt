@@ -35,3 +35,7 @@ target_link_libraries(srslam_apps PUBLIC srslam_common srslam_local srslam_globa
 
 add_executable(srslam main.cpp)
 target_link_libraries(srslam PRIVATE srslam_apps)
+install(TARGETS srslam RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+add_subdirectory(system)
+add_subdirectory(python)

@@ -7,7 +7,7 @@ include(GoogleTest)
 # the world generator, whose code the shorter filter, feature and dataset tests also reach.
 set(SRSLAM_NOT_SANITIZED test_filter_identity test_filter_lifecycle_identity test_synthetic_world
                          test_run_resume test_fault_injection test_bad_input test_frame_faults test_video_resume
-                         test_batch)
+                         test_batch test_system)
 add_custom_target(sanitize_tests)
 add_dependencies(sanitize_tests srslam)  # test_cli runs the executable
 function(srslam_test name)
@@ -102,7 +102,12 @@ srslam_test(test_video_resume)
 srslam_test(test_batch)
 add_dependencies(test_batch srslam)  # scripts/batch runs the executable
 add_dependencies(test_video_resume srslam)  # runs and kills srslam run
-foreach(t test_bad_input test_frame_faults test_viz_output test_refine test_video_resume)  # tests/support/render_cache.hpp
+# The library's API, linked as a user links it (the shared libsrslam), with the internal
+# libraries for the oracles (srslam run, the metrics, the frame sources).
+srslam_test(test_system)
+target_link_libraries(test_system PRIVATE srslam_system)
+add_dependencies(test_system srslam)
+foreach(t test_bad_input test_frame_faults test_viz_output test_refine test_video_resume test_system)  # tests/support/render_cache.hpp
   target_compile_definitions(${t} PRIVATE SRSLAM_TEST_CACHE="${CMAKE_CURRENT_BINARY_DIR}/render_cache")
 endforeach()
 srslam_test(test_appearance_loops)
@@ -113,3 +118,13 @@ target_compile_definitions(test_there_and_back PRIVATE SRSLAM_SOURCE_DIR="${PROJ
                                                        SRSLAM_BINARY="$<TARGET_FILE:srslam>")
 add_dependencies(test_there_and_back srslam)
 gtest_discover_tests(test_there_and_back DISCOVERY_TIMEOUT 60 PROPERTIES LABELS regression TIMEOUT 300)
+
+
+# The Python module, under the system's python3 (apps/python).
+if(TARGET srslam_python)
+  add_test(NAME Python.SrslamModule
+           COMMAND ${SRSLAM_PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_srslam_module.py)
+  set_tests_properties(Python.SrslamModule PROPERTIES LABELS unit TIMEOUT 300
+    ENVIRONMENT "PYTHONPATH=${SRSLAM_PYTHON_MODULE_DIR};SRSLAM_BINARY=$<TARGET_FILE:srslam>")
+  add_dependencies(test_system srslam_python)
+endif()

@@ -200,6 +200,7 @@ int run_slam_outputs(const RunOptions& o, bool* summary_written) {
   eval.gt = in.gt;
   for (const Landmark& l : in.data.landmarks) eval.landmarks_world[l.id] = l.position;
   session.write_outputs(o.out_dir, run, eval, t_start, &summary);
+  std::printf("%s\n", run_line(summary).c_str());
   return 0;
 }
 

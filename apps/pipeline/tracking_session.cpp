@@ -144,6 +144,8 @@ std::map<long, Sim3> TrackingSession::live_bases() const {
   }
   for (size_t i = 0; i < records_.ends.size(); ++i) {
     const Submap& e = records_.ends[i];
+    // The first base is the world's gauge: the layer fixes it where it is.
+    if (i == 0 && !bases.count(e.id)) bases[e.id] = Sim3();
     if (!bases.count(e.id) && e.previous_id >= 0) {
       const auto prev = bases.find(e.previous_id);
       const auto prev_end = std::find_if(records_.ends.begin(), records_.ends.end(),
@@ -218,21 +220,14 @@ void add_layer_counters(const TrackingSessionOptions& o, const PipelineConfig& c
   s["loop_closure"] = o.loop_closure;
 }
 
-// The closing summary.json ("completed": true) and the run's line on stdout.
-void finish_summary(const std::string& out, const SessionFrames& run, size_t submaps, long loops_closed,
-                    Clock::time_point t_start, nlohmann::json* summary) {
+// The closing summary.json ("completed": true).
+void finish_summary(const std::string& out, const SessionFrames& run, Clock::time_point t_start,
+                    nlohmann::json* summary) {
   nlohmann::json& s = *summary;
   const double wall_s = std::chrono::duration<double>(Clock::now() - t_start).count();
   s["fps"] = wall_s > 0 ? run.frames / wall_s : 0.0;
   s["wall_s"] = wall_s;
   write_file_atomically(out + "/summary.json", s.dump(2) + "\n");
-  std::printf("run: %ld frames (%ld tracked), %zu submaps, %ld loops closed, %.1f frames/s", run.frames, run.tracked,
-              submaps, loops_closed, s["fps"].get<double>());
-  if (s.contains("ate"))
-    std::printf(", ATE %.3f m (%.2f %% of the path; pose graph %.3f m, open loop %.3f m)",
-                s["ate"]["ate_rmse"].get<double>(), s["ate"]["ate_percent_of_path"].get<double>(),
-                s["ate_pose_graph"]["ate_rmse"].get<double>(), s["ate_open_loop"]["ate_rmse"].get<double>());
-  std::printf("\n");
 }
 
 // summary.json's submap_consistency and its plot: every record in OUT/submaps (a resumed run's
@@ -300,7 +295,20 @@ void TrackingSession::write_outputs(const std::string& out, const SessionFrames&
   write_plots(out, tr.estimate.empty() ? Trajectory() : eval.gt, tr.estimate, tr.open_loop, base_positions,
               loops.segments, frame_ms(run.frame_times));
   if (!eval.gt.empty()) add_submap_consistency(out, eval, summary);
-  finish_summary(out, run, records_.frames.size(), st.loops_closed, t_start, summary);
+  finish_summary(out, run, t_start, summary);
+}
+
+std::string run_line(const nlohmann::json& s) {
+  char line[512];
+  int n = std::snprintf(line, sizeof line, "run: %ld frames (%ld tracked), %ld submaps, %ld loops closed, %.1f frames/s",
+                        s["frames"].get<long>(), s["frames_tracked"].get<long>(), s["submaps"].get<long>(),
+                        s["loops_closed"].get<long>(), s["fps"].get<double>());
+  if (s.contains("ate") && n > 0 && n < static_cast<int>(sizeof line))
+    std::snprintf(line + n, sizeof line - static_cast<size_t>(n),
+                  ", ATE %.3f m (%.2f %% of the path; pose graph %.3f m, open loop %.3f m)",
+                  s["ate"]["ate_rmse"].get<double>(), s["ate"]["ate_percent_of_path"].get<double>(),
+                  s["ate_pose_graph"]["ate_rmse"].get<double>(), s["ate_open_loop"]["ate_rmse"].get<double>());
+  return line;
 }
 
 }  // namespace srslam

@@ -51,6 +51,9 @@ struct RunEvaluation {
   std::map<long, Eigen::Vector3d> landmarks_world;  // an observation dataset's points, by id
 };
 
+// The one line `srslam run` prints at the end, from a completed summary.json.
+std::string run_line(const nlohmann::json& summary);
+
 class TrackingSession {
  public:
   TrackingSession(const CameraIntrinsics& calibration, const PipelineConfig& config,
