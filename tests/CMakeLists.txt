@@ -128,3 +128,9 @@ if(TARGET srslam_python)
     ENVIRONMENT "PYTHONPATH=${SRSLAM_PYTHON_MODULE_DIR};SRSLAM_BINARY=$<TARGET_FILE:srslam>")
   add_dependencies(test_system srslam_python)
 endif()
+
+# The installed package: cmake --install, the example consumer against it, the installed module.
+add_test(NAME Install.ConsumerBuildsAgainstTheInstalledPackage
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+                 $<TARGET_FILE:srslam> ${SRSLAM_PYTHON_EXECUTABLE})
+set_tests_properties(Install.ConsumerBuildsAgainstTheInstalledPackage PROPERTIES LABELS unit TIMEOUT 600)

@@ -12,7 +12,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "apps/pipeline/pipeline_config.hpp"
 #include "apps/pipeline/run_pipeline.hpp"
+#include "apps/pipeline/tracking_session.hpp"
+#include "apps/pipeline/video_run_loop.hpp"
 #include "datasets/dataset.hpp"
 #include "datasets/render_dataset.hpp"
 #include "datasets/synthetic_world.hpp"
@@ -68,6 +71,35 @@ TEST_F(ThreadedPipeline, RenderedVideoLocalLayerIgnoresDecodeAndGlobalThreads) {
   config_ = (dir_ / "small_submaps.yaml").string();
   std::ofstream(config_) << "%YAML:1.0\n---\nsubmap:\n  max_features: 30\n";
   expect_same_local_layer(data);
+}
+
+// The live views of srslam::System (TrackingSession's world_pose, trajectory, map_points,
+// loops) read the global layer's snapshot while its thread solves: under ThreadSanitizer
+// (scripts/tsan) this is where a race would show. The frames' own poses do not depend on the
+// thread, so the finished trajectory's open loop equals the inline one.
+TEST_F(ThreadedPipeline, LiveViewsReadTheGlobalLayerWhileItSolves) {
+  RenderDatasetOptions r;
+  r.frames = 150;
+  r.seed = 2;
+  r.procedural_textures_only = true;
+  const std::string data = (dir_ / "room").string();
+  ASSERT_EQ(write_rendered_dataset(data, r).frames, 150);
+  PipelineConfig cfg = video_pipeline_defaults();
+  cfg.local.max_features = 30;  // small submaps: the worker solves while frames are tracked
+  VideoInput in = open_video_input(data, "", 0.0);
+  TrackingSession session(in.calibration, cfg, {});
+  Frame f;
+  long placed = 0, views = 0;
+  while (in.source->next(&f)) {
+    const VideoTrackerFrame t = session.track_image(f.index, f.timestamp_s, f.gray);
+    placed += session.world_pose(t.submap, t.T_B_C).has_value();
+    views += static_cast<long>(session.trajectory().size() + session.map_points().size() + session.loops().size());
+  }
+  session.finish();
+  EXPECT_GE(session.submaps_closed(), 2);
+  EXPECT_EQ(placed, 150);
+  EXPECT_GT(views, 0);
+  EXPECT_EQ(session.trajectory().size(), 150u);
 }
 
 }  // namespace
