@@ -14,6 +14,8 @@ add_library(srslam_apps
   pipeline/run_pipeline.cpp
   pipeline/run_outputs.cpp
   pipeline/refine_run.cpp
+  pipeline/finished_run.cpp
+  pipeline/localise_run.cpp
   pipeline/colmap_model.cpp
   pipeline/submap_consistency_report.cpp
   pipeline/frame_times.cpp

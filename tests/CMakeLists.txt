@@ -7,7 +7,7 @@ include(GoogleTest)
 # the world generator, whose code the shorter filter, feature and dataset tests also reach.
 set(SRSLAM_NOT_SANITIZED test_filter_identity test_filter_lifecycle_identity test_synthetic_world
                          test_run_resume test_fault_injection test_bad_input test_frame_faults test_video_resume
-                         test_batch test_system)
+                         test_batch test_system test_localise)
 add_custom_target(sanitize_tests)
 add_dependencies(sanitize_tests srslam)  # test_cli runs the executable
 function(srslam_test name)
@@ -107,7 +107,8 @@ add_dependencies(test_video_resume srslam)  # runs and kills srslam run
 srslam_test(test_system)
 target_link_libraries(test_system PRIVATE srslam_system)
 add_dependencies(test_system srslam)
-foreach(t test_bad_input test_frame_faults test_viz_output test_refine test_video_resume test_system)  # tests/support/render_cache.hpp
+srslam_test(test_localise)
+foreach(t test_bad_input test_frame_faults test_viz_output test_refine test_video_resume test_system test_localise)  # tests/support/render_cache.hpp
   target_compile_definitions(${t} PRIVATE SRSLAM_TEST_CACHE="${CMAKE_CURRENT_BINARY_DIR}/render_cache")
 endforeach()
 srslam_test(test_appearance_loops)

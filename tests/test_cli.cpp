@@ -121,6 +121,19 @@ TEST_F(Cli, RunRefusesCountsAndRatesOutsideTheirMeaning) {
   expect_failure_naming({"refine", path("o3"), "--max-iterations", "0"}, {"--max-iterations"});
 }
 
+// A saved map is for --localise only, which takes the options of tracking a video and no others.
+TEST_F(Cli, MapNeedsLocaliseAndLocaliseTakesItsOwnOptions) {
+  const std::string data = simulate("data");
+  expect_failure_naming({"run", "--map", data, "--input", data, "--out", path("o1")}, {"--map", "--localise"});
+  expect_failure_naming({"run", "--map", data, "--localise", "--deterministic", "--input", data, "--out", path("o2")},
+                        {"--localise takes"});
+  // An observation dataset's run is no map to localise in.
+  ASSERT_EQ(run({"run", "--input", data, "--out", path("run")}).code, 0);
+  expect_failure_naming({"run", "--map", path("run"), "--localise", "--input", data, "--out", path("o3")},
+                        {path("run"), "observation dataset"});
+  EXPECT_FALSE(fs::exists(path("o1")));
+}
+
 TEST_F(Cli, UnknownScenarioListsKnownOnes) {
   expect_failure_naming({"simulate", "--scenario", "nosuch", "--out", path("d")},
                         {"'nosuch'", "grid", "tumble", "loop", "figure8"});

@@ -6,6 +6,7 @@
 #include "apps/pipeline/pipeline_config.hpp"
 #include "apps/pipeline/run_manifest.hpp"
 #include "common/error.hpp"
+#include "apps/pipeline/localise_run.hpp"
 #include "apps/pipeline/refine_run.hpp"
 #include "apps/pipeline/run_pipeline.hpp"
 
@@ -17,6 +18,8 @@ void add_run_command(CLI::App& app) {
   auto resume_dir = std::make_shared<std::string>();
   auto refine = std::make_shared<bool>(false);
   auto refine_options = std::make_shared<RefineOptions>();
+  auto map_dir = std::make_shared<std::string>();
+  auto localise = std::make_shared<bool>(false);
   CLI::App* sub = app.add_subcommand("run", "Track a dataset with submaps and close loops; write trajectory, map, summary");
   sub->add_option("--input", o->input_dir,
                   "Dataset folder (the on-disk format of `srslam simulate`), video file, image folder, TUM or EuRoC layout");
@@ -48,9 +51,12 @@ void add_run_command(CLI::App& app) {
                 "it, a synthetic dataset's), under --config if given");
   sub->add_option("--resume", *resume_dir,
                   "Finish the interrupted run in this output folder, with its own options (OUT/run.json)");
+  sub->add_option("--map", *map_dir, "A finished run's output folder: the saved map for --localise (never written to)");
+  sub->add_flag("--localise", *localise,
+                "Track --input in the --map's frame: relocalise by appearance, track against its landmarks, start no map");
   sub->add_flag("--refine", *refine, "Then refine the finished run offline (srslam refine OUT)");
   add_refine_options(sub, refine_options.get());
-  sub->callback([sub, o, print_config, resume_dir, refine, refine_options]() {
+  sub->callback([sub, o, print_config, resume_dir, refine, refine_options, map_dir, localise]() {
     // 0 is the default (the container's rate); given, it must mean a rate.
     if (sub->count("--fps") > 0 && !(o->fps > 0))
       throw InputError("--fps: must be a positive number of frames per second (got " + sub->get_option("--fps")->as<std::string>() + ")");
@@ -60,6 +66,22 @@ void add_run_command(CLI::App& app) {
       refine_options->progress = o->progress;
       run_refine(*refine_options);
     };
+    if (*localise || !map_dir->empty()) {
+      if (!*localise) throw InputError("run: --map is the saved map for --localise; give --localise too (a saved map is not extended)");
+      if (!resume_dir->empty() || *refine || o->deterministic || o->single_map || !o->viz_path.empty())
+        throw InputError("run: --localise takes --map, --input, --calib, --fps, --gt, --max-frames and --out only");
+      LocaliseOptions l;
+      l.map_dir = *map_dir;
+      l.input = o->input_dir;
+      l.calib_path = o->calib_path;
+      l.fps = o->fps;
+      l.out_dir = o->out_dir;
+      l.gt_path = o->gt_path;
+      l.max_frames = o->max_frames;
+      l.progress = o->progress;
+      run_localise(l);
+      return;
+    }
     if (*print_config) {
       std::fputs(run_pipeline_config_yaml(*o).c_str(), stdout);
       return;

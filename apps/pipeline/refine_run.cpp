@@ -13,6 +13,7 @@
 #include <set>
 
 #include "apps/pipeline/colmap_model.hpp"
+#include "apps/pipeline/finished_run.hpp"
 #include "apps/pipeline/progress_bar.hpp"
 #include "apps/pipeline/run_inputs.hpp"
 #include "apps/pipeline/run_manifest.hpp"
@@ -43,44 +44,17 @@ struct FinishedRun {
 };
 
 FinishedRun read_finished_run(const std::string& dir) {
-  const std::string summary_path = dir + "/summary.json";
-  std::ifstream summary_in(summary_path);
-  if (!summary_in) throw InputError(summary_path + ": cannot open (is " + dir + " the --out of a srslam run?)");
-  nlohmann::json summary;
-  try {
-    summary = nlohmann::json::parse(summary_in);
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(summary_path + ": not JSON: " + e.what());
-  }
-  if (!summary.value("completed", false))
-    throw InputError(summary_path + ": the run did not complete (\"completed\": false); finish it with srslam run --resume " + dir);
-  FinishedRun run;
-  RunOptions o = read_run_manifest(dir);
-  o.progress = false;
-  run.in = open_run_inputs(o);
-  run.world = world_start(run.in.data);
-  run.submaps = read_closed_submaps(dir + "/submaps");
-  if (run.submaps.empty()) throw InputError(dir + "/submaps: no submap to refine");
-  for (const Submap& s : run.submaps)
+  FinishedRecords records = read_finished_records(dir);
+  for (const Submap& s : records.submaps)
     if (s.frame_observations.size() != s.frame_poses_base.size())
       throw InputError(dir + "/submaps/" + submap_file_name(s.id) +
                        ": no frame observations (written before submap format 5); run the sequence again to refine it");
-
-  PipelineConfig& cfg = run.in.cfg;
-  cfg.global.pose_graph.threads = 1;
-  cfg.joining.solver.threads = 1;
-  GlobalMapper mapper(cfg.global);
-  SubmapJoiner joiner(cfg.joining);
-  for (const Submap& s : run.submaps) {
-    mapper.add_submap(s);
-    joiner.add(s);
-  }
-  const JoinedMap& joined = joiner.join(mapper);
-  for (const long id : mapper.base_ids())
-    if (const auto T = mapper.base_pose(id)) run.bases[id] = *T;
-  if (joined.usable && cfg.outputs_from_joining)
-    for (const auto& [id, T] : joined.solve.bases) run.bases[id] = T;
-  run.loops = mapper.accepted_loop_edges();
+  FinishedRun run;
+  run.in = open_run_inputs(records.options);
+  run.world = world_start(run.in.data);
+  run.submaps = std::move(records.submaps);
+  run.bases = std::move(records.bases);
+  run.loops = std::move(records.loops);
   return run;
 }
 

@@ -20,7 +20,6 @@ RunInputs open_run_inputs(const RunOptions& o) {
     in.vin = open_video_input(o.input_dir, o.calib_path, o.fps, o.rescale_calib);
     in.vin.source = with_frame_faults(std::move(in.vin.source), in.frame_faults);
   }
-  in.cfg = run_pipeline_config(o);
   if (in.video)
     in.data.calibration = in.vin.calibration;
   else
@@ -30,12 +29,18 @@ RunInputs open_run_inputs(const RunOptions& o) {
   if (!o.gt_path.empty() && in.gt.empty()) throw InputError(o.gt_path + ": no poses (an empty ground truth)");
   if (in.video && o.gt_path.empty() && !in.vin.source->info().groundtruth_path.empty() && in.gt.empty())
     throw InputError(in.vin.source->info().groundtruth_path + ": no poses (an empty ground truth)");
-  if (o.single_map) in.cfg.local.single_map = true;
-  if (o.no_loop_closure) {
-    in.cfg.global.max_candidates_per_submap = 0;
-    in.cfg.global.appearance_loops = false;  // video inputs: descriptor candidates too
-  }
+  in.cfg = run_config(o);
   return in;
+}
+
+PipelineConfig run_config(const RunOptions& o) {
+  PipelineConfig cfg = run_pipeline_config(o);
+  if (o.single_map) cfg.local.single_map = true;
+  if (o.no_loop_closure) {
+    cfg.global.max_candidates_per_submap = 0;
+    cfg.global.appearance_loops = false;  // video inputs: descriptor candidates too
+  }
+  return cfg;
 }
 
 WorldStart world_start(const Dataset& data) {

@@ -28,6 +28,10 @@ struct RunInputs {
 // Opens and checks the input of `o`; throws InputError naming what is wrong.
 RunInputs open_run_inputs(const RunOptions& o);
 
+// The settings a run with options `o` uses: its --config over the input's defaults, with
+// --single-map and --no-loop-closure applied.
+PipelineConfig run_config(const RunOptions& o);
+
 // The world frame of the outputs: the first camera's, or the ground truth's when the dataset
 // has known reference points (they are given in it, like MonoSLAM's target, and fix gauge and
 // scale at the start).

@@ -5,6 +5,7 @@ add_library(srslam_frontend
   feature_detection.cpp
   patch_warp.cpp
   orb_appearance.cpp
+  map_localiser.cpp
   video_front_end.cpp
 )
 target_link_libraries(srslam_frontend PUBLIC srslam_submap)
