@@ -43,6 +43,7 @@ endif()
 find_package(OpenMP REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(yaml-cpp REQUIRED)  # Kalibr camchains (common/kalibr_camchain.cpp)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
 

@@ -4,6 +4,7 @@ add_library(srslam_common
   sim3.cpp
   camera.cpp
   calibration_io.cpp
+  kalibr_camchain.cpp
   trajectory_io.cpp
   text_table.cpp
   atomic_file.cpp
@@ -18,4 +19,5 @@ add_library(srslam_common
   appearance_index.cpp
 )
 target_link_libraries(srslam_common PUBLIC srslam_options Eigen3::Eigen ${OpenCV_LIBS} nlohmann_json::nlohmann_json)
+target_link_libraries(srslam_common PRIVATE yaml-cpp)
 target_include_directories(srslam_common SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

@@ -13,6 +13,7 @@
 #include "common/atomic_file.hpp"
 #include "common/error.hpp"
 #include "common/file_storage_open.hpp"
+#include "common/kalibr_camchain.hpp"
 
 namespace srslam {
 namespace {
@@ -223,6 +224,8 @@ std::string real_text(double value) {
 }  // namespace
 
 CameraIntrinsics read_calibration(const std::string& path) {
+  // OpenCV's YAML reader refuses the block sequences Kalibr writes (`- [...]` under a key).
+  if (is_kalibr_camchain(path)) return read_kalibr_camchain(path);
   cv::FileStorage storage;
   open_settings_storage(storage, path, "calibration file");
 
@@ -238,7 +241,7 @@ CameraIntrinsics read_calibration(const std::string& path) {
     }
     if (!has_camera_key) {
       fail_key(path, "Camera.fx",
-               "missing (expected ORB-SLAM 'Camera.*' keys or OpenCV 'camera_matrix')");
+               "missing (expected ORB-SLAM 'Camera.*' keys, OpenCV 'camera_matrix' or a Kalibr camchain's 'cam0')");
     }
     return read_orbslam_format(fields);
   } catch (const cv::Exception& e) {

@@ -13,7 +13,11 @@ namespace srslam {
 //  (b) OpenCV calibration output: camera_matrix (3x3, no skew), distortion_coefficients
 //      (4 or 5 values; longer vectors only if the extra terms are zero), image_width,
 //      image_height; fps is then 30.
-// The format is (b) when the file has a camera_matrix key. Any problem - missing or unreadable
+//  (c) Kalibr camchain (camchain.yaml, no %YAML directive needed): cam0 with camera_model
+//      pinhole, distortion_model radtan (or none), intrinsics [fu, fv, pu, pv],
+//      distortion_coeffs [k1, k2, r1, r2], resolution [width, height]; fps is then 30. Only
+//      cam0 is read.
+// The format is (b) when the file has a camera_matrix key, (c) when it has a cam0 map. Any problem - missing or unreadable
 // file, parse error, missing key, non-numeric, NaN/inf, non-positive focal length, size or
 // fps - throws InputError "PATH: key 'KEY': problem" (or "PATH: problem" for file-level ones).
 CameraIntrinsics read_calibration(const std::string& path);

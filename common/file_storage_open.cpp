@@ -49,10 +49,10 @@ void open_settings_storage(cv::FileStorage& storage, const std::string& path, co
   if (text.compare(0, 1, "%") == 0 && !well_formed_yaml_directive(text.substr(0, text.find('\n'))))
     throw InputError(path + ": " + what + ": the first line is not a YAML directive like '%YAML:1.0'");
   const bool json = first != std::string::npos && text[first] == '{';
-  // OpenCV reads YAML from memory only after its directive, and otherwise says no more than
-  // "Unsupported file storage format".
-  if (!json && text.compare(0, 5, "%YAML") != 0)
-    throw InputError(path + ": " + what + ": the first line must be the YAML directive '%YAML:1.0' (or the file JSON)");
+  // OpenCV reads YAML from memory only after its directive (otherwise it says no more than
+  // "Unsupported file storage format"), and Kalibr, ROS and most YAML writers leave it out:
+  // such a file gets the directive it lacks.
+  if (!json && text.compare(0, 5, "%YAML") != 0) text.insert(0, "%YAML:1.0\n");
   int format = cv::FileStorage::FORMAT_YAML;
   if (json) {
     // OpenCV takes JSON only when '{' is the very first byte and the format is left to it.

@@ -216,6 +216,72 @@ TEST_F(CalibrationIo, RejectsBadOpenCvCalibration) {
   EXPECT_NE(message.find("'camera_matrix'"), std::string::npos) << message;
 }
 
+// A Kalibr camchain as Kalibr writes it (no %YAML directive, a second camera, extrinsics): cam0
+// is the calibration, and the same camera as the OpenCV file above.
+const char* kKalibrCamchain =
+    "cam0:\n"
+    "  T_cam_imu:\n"
+    "  - [0.0148655429818, -0.999880929698, 0.00414029679422, -0.0216401454975]\n"
+    "  - [0.999557249008, 0.0149672133247, 0.025715529948, -0.064676986768]\n"
+    "  - [-0.0257744366974, 0.00375618835797, 0.999660727178, 0.00981073058949]\n"
+    "  - [0.0, 0.0, 0.0, 1.0]\n"
+    "  cam_overlaps: [1]\n"
+    "  camera_model: pinhole\n"
+    "  distortion_coeffs: [-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05]\n"
+    "  distortion_model: radtan\n"
+    "  intrinsics: [458.654, 457.296, 367.215, 248.375]\n"
+    "  resolution: [752, 480]\n"
+    "  rostopic: /cam0/image_raw\n"
+    "  timeshift_cam_imu: 0.0\n"
+    "cam1:\n"
+    "  camera_model: pinhole\n"
+    "  intrinsics: [457.587, 456.134, 379.999, 255.238]\n"
+    "  resolution: [752, 480]\n";
+
+TEST_F(CalibrationIo, ReadsKalibrCamchain) {
+  const CameraIntrinsics c = read_calibration(write_text("camchain.yaml", kKalibrCamchain));
+  const std::string opencv = (dir_ / "opencv.yaml").string();
+  write_opencv_calibration(opencv, kOpenCvK,
+                           (cv::Mat_<double>(1, 4) << -0.28340811, 0.07395907, 0.00019359, 1.76187114e-05));
+  const CameraIntrinsics o = read_calibration(opencv);
+  for (const auto& [a, b] : std::vector<std::pair<double, double>>{
+           {c.fx, o.fx}, {c.fy, o.fy}, {c.cx, o.cx}, {c.cy, o.cy}, {c.k1, o.k1}, {c.k2, o.k2}, {c.p1, o.p1},
+           {c.p2, o.p2}, {c.k3, 0.0}, {c.fps, 30.0}})
+    EXPECT_EQ(a, b);
+  EXPECT_EQ(c.width, 752);
+  EXPECT_EQ(c.height, 480);
+}
+
+TEST_F(CalibrationIo, RejectsBadKalibrCamchain) {
+  const std::string good = kKalibrCamchain;
+  const auto with = [&](const std::string& from, const std::string& to) {
+    std::string text = good;
+    text.replace(text.find(from), from.size(), to);
+    return text;
+  };
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {with("camera_model: pinhole", "camera_model: omni"), "cam0.camera_model"},
+      {with("distortion_model: radtan", "distortion_model: equidistant"), "cam0.distortion_model"},
+      {with("intrinsics: [458.654, 457.296, 367.215, 248.375]", "intrinsics: [458.654, 457.296, 367.215]"),
+       "cam0.intrinsics"},
+      {with("intrinsics: [458.654,", "intrinsics: [-458.654,"), "cam0.intrinsics"},
+      {with("distortion_coeffs: [-0.28340811,", "distortion_coeffs: [abc,"), "cam0.distortion_coeffs"},
+      {with("resolution: [752, 480]", "resolution: [752.5, 480]"), "cam0.resolution"},
+      {with("  resolution: [752, 480]\n  rostopic", "  rostopic"), "cam0.resolution"},
+  };
+  for (size_t i = 0; i < cases.size(); ++i) {
+    const std::string path = write_text("bad" + std::to_string(i) + ".yaml", cases[i].first);
+    const std::string message = input_error_of([&] { read_calibration(path); });
+    EXPECT_NE(message.find(path), std::string::npos) << message;
+    EXPECT_NE(message.find("'" + cases[i].second + "'"), std::string::npos) << message;
+  }
+  // yaml-cpp recurses per level: a deeply nested file is refused before it is parsed.
+  const std::string deep = write_text("deep.yaml", "cam0:\n  intrinsics: " + std::string(100000, '[') + "\n");
+  EXPECT_NE(input_error_of([&] { read_calibration(deep); }).find("nested deeper"), std::string::npos);
+  const std::string broken = write_text("broken.yaml", "cam0:\n  intrinsics: [1, 2\n  resolution: {\n");
+  EXPECT_NE(input_error_of([&] { read_calibration(broken); }).find(broken + ":"), std::string::npos);
+}
+
 // Found by fuzz_calibration: OpenCV allocates rows x cols before it counts the data, so a
 // damaged size asked for 25 GB; a string for rows would have been read as INT_MAX.
 TEST_F(CalibrationIo, MatrixSizeIsCheckedAgainstItsData) {

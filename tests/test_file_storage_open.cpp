@@ -69,15 +69,19 @@ TEST_F(SettingsStorage, YamlAndJsonParse) {
   EXPECT_EQ(static_cast<double>(json["fx"]), 7.25);
 }
 
-// OpenCV reads YAML from memory only after its directive: plain YAML, an empty file and a
-// comment alone each get one message saying what the first line must be.
-TEST_F(SettingsStorage, YamlWithoutItsDirectiveIsRefusedSayingWhatItNeeds) {
-  for (const std::string& bytes : {std::string("linearity_threshold: 0.1\n"), std::string(), std::string("# only a comment\n")}) {
+// YAML without its directive (as Kalibr and ROS write it) is read as YAML; an empty file and
+// a comment alone open with no keys, which the reader of each file then names as missing.
+TEST_F(SettingsStorage, YamlWithoutItsDirectiveIsReadAsYaml) {
+  cv::FileStorage plain;
+  open_settings_storage(plain, write("plain.yaml", "linearity_threshold: 0.1\ncam0:\n  resolution: [752, 480]\n"),
+                        "test file");
+  EXPECT_DOUBLE_EQ(static_cast<double>(plain["linearity_threshold"]), 0.1);
+  EXPECT_EQ(plain["cam0"]["resolution"].size(), 2u);
+  for (const std::string& bytes : {std::string(), std::string("# only a comment\n")}) {
     SCOPED_TRACE(bytes);
-    const std::string path = write("plain.yaml", bytes);
-    const std::string m = refusal(path);
-    EXPECT_NE(m.find(path), std::string::npos);
-    EXPECT_NE(m.find("the first line must be the YAML directive '%YAML:1.0'"), std::string::npos) << m;
+    cv::FileStorage empty;
+    open_settings_storage(empty, write("empty.yaml", bytes), "test file");
+    EXPECT_TRUE(empty["linearity_threshold"].isNone());
   }
 }
 
