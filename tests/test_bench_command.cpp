@@ -24,7 +24,7 @@ TEST(BenchCommand, WritesEveryKeyAndTheFiltersAgree) {
   const nlohmann::json j = nlohmann::json::parse(in);
   ASSERT_EQ(j["sizes"], (std::vector<long>{60, 99, 210}));
   for (const char* f : {"ekf", "ukf", "srukf_dense", "srukf"}) {
-    for (const char* k : {"predict_ms", "innovation_ms", "update_ms", "total_ms", "gflops"}) {
+    for (const char* k : {"predict_ms", "innovation_ms", "update_ms", "total_ms", "gflops", "floor_ms", "over_floor"}) {
       ASSERT_TRUE(j["filters"][f].contains(k)) << f << "." << k;
       EXPECT_EQ(j["filters"][f][k].size(), 3u);
       for (double v : j["filters"][f][k]) EXPECT_GT(v, 0.0) << f << "." << k;
@@ -32,7 +32,12 @@ TEST(BenchCommand, WritesEveryKeyAndTheFiltersAgree) {
     EXPECT_TRUE(j["slope"].contains(f));
   }
   EXPECT_EQ(j["ratio_srukf_ekf"].size(), 3u);
-  EXPECT_GT(j["gemm_gflops"].get<double>(), 0.0);
+  ASSERT_EQ(j["gemm_gflops"].size(), 3u);  // one GEMM rate per size, with the filters' threads
+  for (double g : j["gemm_gflops"]) EXPECT_GT(g, 0.0);
+  EXPECT_GE(j["threads"].get<int>(), 1);
+  // Each floor is the nominal flops at that size's GEMM rate.
+  EXPECT_NEAR(j["filters"]["ekf"]["over_floor"][2].get<double>() * j["filters"]["ekf"]["floor_ms"][2].get<double>(),
+              j["filters"]["ekf"]["total_ms"][2].get<double>(), 1e-9);
   EXPECT_LE(j["identity"]["max_rel_diff_mean"].get<double>(), 1e-9);
   EXPECT_LE(j["identity"]["max_rel_diff_cov"].get<double>(), 1e-9);
   EXPECT_GT(std::filesystem::file_size(o.plot_path), 1000u);

@@ -371,7 +371,7 @@ TEST(LinearModel, EkfIsTheSmallUncertaintyLimitOfTheUkfUpdate) {
   Eigen::VectorXd offset(8);
   for (Eigen::Index i = 0; i < 8; ++i) offset(i) = (i % 2 ? 3.0 : -2.0) + 0.5 * static_cast<double>(i);
   const double sigma0_px = 4.0;
-  std::vector<double> scales = {1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8}, cov_diff, mean_diff;
+  std::vector<double> scales = {1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8}, cov_diff, mean_diff, innovation_diff;
   for (const double s : scales) {
     FilterOptions fo;
     fo.sigma_scheme = parse_sigma_scheme("paper");
@@ -391,6 +391,10 @@ TEST(LinearModel, EkfIsTheSmallUncertaintyLimitOfTheUkfUpdate) {
     ASSERT_TRUE(r.ok && !r.recovered) << r.what;
     cov_diff.push_back(rel(P0 - ukf.covariance(), P0 - ekf.covariance()));
     mean_diff.push_back(rel(ukf.mean() - sc.state.x, ekf.mean() - sc.state.x));
+    // The EKF's innovation covariance, from the pose and feature blocks of P alone, is the
+    // UKF's in the same limit (to the same order in s).
+    for (size_t k = 0; k < entries.size(); ++k)
+      innovation_diff.push_back(rel(pu.innovation_covariance[k], pe.innovation_covariance[k]));
     std::printf("scale %.0e: rel diff of covariance change %.3e, of mean change %.3e\n", s, cov_diff.back(),
                 mean_diff.back());
   }
@@ -401,6 +405,11 @@ TEST(LinearModel, EkfIsTheSmallUncertaintyLimitOfTheUkfUpdate) {
     const double ratio = cov_diff[i] / cov_diff[i + 1];
     EXPECT_GT(ratio, 5.0) << "between " << scales[i] << " and " << scales[i + 1];
     EXPECT_LT(ratio, 20.0) << "between " << scales[i] << " and " << scales[i + 1];
+  }
+  ASSERT_EQ(innovation_diff.size(), 4 * scales.size());
+  for (size_t k = 0; k < 4; ++k) {
+    EXPECT_LT(innovation_diff[k], 0.05) << "target " << k << " at s = 1e-2";
+    EXPECT_LT(innovation_diff[innovation_diff.size() - 4 + k], 1e-6) << "target " << k << " at s = 1e-8";
   }
   const size_t n = scales.size();
   ASSERT_EQ(scales[n - 3], 1e-6);

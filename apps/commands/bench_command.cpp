@@ -2,6 +2,8 @@
 // frames; each call is timed separately, and the medians, slopes and ratios all come from
 // one run on one machine.
 #include <Eigen/Core>
+#include <omp.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -41,13 +43,13 @@ double log_log_slope(const std::vector<double>& x, const std::vector<double>& y)
   return n >= 2 && den > 0 ? (n * sxy - sx * sy) / den : 0.0;
 }
 
-// GFLOP/s of a plain GEMM of the filters' typical shape, measured in this run as a reference.
-double measure_gemm_gflops() {
-  const Eigen::Index n = 400, m = 24;
+// GFLOP/s of a plain GEMM of the update's shape at this state size (an N × N matrix times N × M),
+// measured in this run with the filters' threads: the rate their flop floors are taken at.
+double measure_gemm_gflops(Eigen::Index n, Eigen::Index m) {
   const Eigen::MatrixXd A = Eigen::MatrixXd::Random(n, n), B = Eigen::MatrixXd::Random(n, m);
   Eigen::MatrixXd C(n, m);
   std::vector<double> s;
-  for (int rep = 0; rep < 200; ++rep) {
+  for (int rep = 0; rep < 100; ++rep) {
     const auto t0 = std::chrono::steady_clock::now();
     C.noalias() = A * B;
     s.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
@@ -56,7 +58,7 @@ double measure_gemm_gflops() {
 }
 
 // Nominal flops of one frame (dominant terms only, a multiply-add counted as 2), so that
-// GFLOP/s says how well each filter uses the machine:
+// GFLOP/s says how well each filter uses the machine; at the GEMM rate they are its floor:
 //   ekf          P −= W Wᵀ (symmetric rank M): N²M; P Hᵀ from sparse H: 2·N·M·18
 //   ukf          predict P = DᵀD over 2(N+6) rows: 4(N+6)N²; update P_xy = SᵀD and P −= P_xy Kᵀ: 4N²M;
 //                two Cholesky factorisations: 2N³/3
@@ -102,6 +104,7 @@ struct BenchFigures {
   std::vector<long> sizes;  // the state dimensions N = 12 + 3k, in the order run
   std::map<std::string, std::map<std::string, std::vector<double>>> per_filter;
   double max_mean = 0, max_cov = 0;  // the largest relative differences, srukf against ukf
+  std::vector<double> gemm_gflops;   // per size, N × N times N × M
 };
 
 // Every frame but the first of one state size (k features), the filters in lockstep from one
@@ -156,6 +159,8 @@ void measure_size(const BenchCommandOptions& o, const std::vector<std::string>& 
   const long N = 12 + 3 * k;
   figures->sizes.push_back(N);
   const std::vector<std::vector<StepTimes>> times = time_lockstep(o, filters, k, N, figures);
+  const double gemm_gflops = measure_gemm_gflops(N, 2 * o.observed);
+  figures->gemm_gflops.push_back(gemm_gflops);
   for (size_t f = 0; f < filters.size(); ++f) {
     std::vector<double> p, in, up, tot;
     for (const StepTimes& t : times[f]) {
@@ -170,6 +175,8 @@ void measure_size(const BenchCommandOptions& o, const std::vector<std::string>& 
     row["update_ms"].push_back(median(up));
     row["total_ms"].push_back(median(tot));
     row["gflops"].push_back(nominal_flops(filters[f], N, 2.0 * o.observed) / (median(tot) * 1e-3) / 1e9);
+    row["floor_ms"].push_back(nominal_flops(filters[f], N, 2.0 * o.observed) / (gemm_gflops * 1e9) * 1e3);
+    row["over_floor"].push_back(median(tot) / row["floor_ms"].back());
   }
   std::printf("bench: N = %ld done\n", N);
   std::fflush(stdout);
@@ -186,14 +193,17 @@ nlohmann::json bench_report(const BenchCommandOptions& o, const std::vector<std:
   out["frames"] = o.frames;
   out["sigma_scheme"] = o.sigma_scheme;
   out["update"] = o.sequential_update ? "sequential" : "blocked";
-  out["gemm_gflops"] = measure_gemm_gflops();
-  std::printf("%-12s %6s %10s %10s %10s %10s %8s\n", "filter", "N", "predict", "innov", "update", "total", "GFLOP/s");
+  out["gemm_gflops"] = figures.gemm_gflops;
+  out["threads"] = o.threads;
+  std::printf("%-12s %6s %10s %10s %10s %10s %8s %10s %6s\n", "filter", "N", "predict", "innov", "update", "total",
+              "GFLOP/s", "floor", "×floor");
   for (const std::string& f : filters) {
     const auto& row = figures.per_filter.at(f);
     std::vector<double> xs, ys;
     for (size_t i = 0; i < sizes.size(); ++i) {
-      std::printf("%-12s %6ld %10.4f %10.4f %10.4f %10.4f %8.2f\n", f.c_str(), sizes[i], row.at("predict_ms")[i],
-                  row.at("innovation_ms")[i], row.at("update_ms")[i], row.at("total_ms")[i], row.at("gflops")[i]);
+      std::printf("%-12s %6ld %10.4f %10.4f %10.4f %10.4f %8.2f %10.4f %6.2f\n", f.c_str(), sizes[i],
+                  row.at("predict_ms")[i], row.at("innovation_ms")[i], row.at("update_ms")[i], row.at("total_ms")[i],
+                  row.at("gflops")[i], row.at("floor_ms")[i], row.at("over_floor")[i]);
       if (sizes[i] >= 200) {
         xs.push_back(static_cast<double>(sizes[i]));
         ys.push_back(row.at("total_ms")[i]);
@@ -215,7 +225,9 @@ nlohmann::json bench_report(const BenchCommandOptions& o, const std::vector<std:
   // Without the UKF there is nothing to compare against: null, not a reassuring zero.
   out["identity"]["max_rel_diff_mean"] = with_ukf ? nlohmann::json(figures.max_mean) : nlohmann::json();
   out["identity"]["max_rel_diff_cov"] = with_ukf ? nlohmann::json(figures.max_cov) : nlohmann::json();
-  std::printf("gemm %.1f GFLOP/s", out["gemm_gflops"].get<double>());
+  std::printf("gemm (N × N times N × %ld, %d threads):", 2 * o.observed, o.threads);
+  for (size_t i = 0; i < sizes.size(); ++i) std::printf(" %.1f", figures.gemm_gflops[i]);
+  std::printf(" GFLOP/s");
   if (with_ukf) std::printf("; srukf vs ukf: mean %.3g, covariance %.3g", figures.max_mean, figures.max_cov);
   std::printf("\n");
   return out;
@@ -243,7 +255,14 @@ void write_bench_plot(const std::string& path, const std::vector<std::string>& f
 
 }  // namespace
 
-int run_bench(const BenchCommandOptions& o) {
+int run_bench(const BenchCommandOptions& options) {
+  BenchCommandOptions o = options;
+  if (o.threads < 0) throw InputError("--threads: must be ≥ 1 (0: OMP_NUM_THREADS), got " + std::to_string(o.threads));
+  if (o.threads == 0) o.threads = omp_get_max_threads();
+  // The same count for the filters' OpenMP regions, for Eigen's own products (the EKF's) and
+  // for the GEMM reference.
+  omp_set_num_threads(o.threads);
+  Eigen::setNbThreads(o.threads);
   if (o.sizes.empty()) throw InputError("--sizes: give at least one state size");
   if (o.observed < 1) throw InputError("--observed: must be at least 1");
   if (o.frames < 3) throw InputError("--frames: must be at least 3");
@@ -266,6 +285,7 @@ void add_bench_command(CLI::App& app) {
   sub->add_option("--scheme", o->sigma_scheme, "Sigma-point scheme: paper, scaled, cubature, central")->capture_default_str();
   sub->add_flag("--sequential-update", o->sequential_update, "srukf: M rank-1 downdates instead of the level-3 form");
   sub->add_option("--seed", o->seed, "Random seed")->capture_default_str();
+  sub->add_option("--threads", o->threads, "Threads of the filters and the GEMM reference (default: OMP_NUM_THREADS)");
   sub->add_option("--json", o->json_path, "Write the figures as JSON");
   sub->add_option("--plot", o->plot_path, "Write a log-log plot (PNG)");
   sub->callback([o]() { run_bench(*o); });

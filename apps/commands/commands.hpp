@@ -43,6 +43,7 @@ struct BenchCommandOptions {
   uint64_t seed = 1;
   std::string json_path;
   std::string plot_path;
+  int threads = 0;  // the filters' and the GEMM reference's threads; 0: OMP_NUM_THREADS (OpenMP's default)
 };
 int run_bench(const BenchCommandOptions& options);
 void add_bench_command(CLI::App& app);

@@ -1,6 +1,7 @@
 #include "local/filter/ekf.hpp"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 
 #include "local/filter/feature_conversion.hpp"
 #include "local/filter/feature_deletion.hpp"
@@ -60,42 +61,49 @@ PredictedMeasurements EkfFilter::predict_measurements(const std::vector<Measurem
       continue;
     }
     out.mean.segment<2>(2 * static_cast<Eigen::Index>(t)) = row.h;
-    const Eigen::MatrixXd PHt = covariance_times_jacobian({t});
-    Eigen::Matrix2d S = Eigen::Matrix2d::Zero();
-    S += row.J_pose * PHt.middleRows<6>(c);
-    if (row.entry_offset >= 0) S += row.J_entry.leftCols(row.entry_size) * PHt.middleRows(row.entry_offset, row.entry_size);
+    Eigen::Matrix2d S = innovation_block(row);
     S.diagonal().array() += options_.sigma_pixel_px * options_.sigma_pixel_px;
-    out.innovation_covariance[t] = 0.5 * (S + S.transpose());
+    out.innovation_covariance[t] = S;
   }
   out.predictable = predictable_;
   return out;
 }
 
-Eigen::MatrixXd EkfFilter::covariance_times_jacobian(const std::vector<size_t>& chosen) const {
+Eigen::Matrix2d EkfFilter::innovation_block(const SparseRow& row) const {
+  const Eigen::Index c = state_.layout.camera_offset();
+  // J_p P_pp J_pᵀ + J_p P_pe J_eᵀ + (…)ᵀ + J_e P_ee J_eᵀ; the map comes first, so the pose
+  // rows of the cross block P_pe lie in the lower triangle.
+  const Eigen::Matrix<double, 6, 6> Ppp = P_.block<6, 6>(c, c).selfadjointView<Eigen::Lower>();
+  Eigen::Matrix2d S = row.J_pose * Ppp * row.J_pose.transpose();
+  if (row.entry_offset >= 0) {
+    const Eigen::Index o = row.entry_offset, d = row.entry_size;
+    const auto Je = row.J_entry.leftCols(d);
+    const Eigen::Matrix2d cross = row.J_pose * P_.block(c, o, 6, d) * Je.transpose();
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 6> Pee = P_.block(o, o, d, d).selfadjointView<Eigen::Lower>();
+    S += cross + cross.transpose() + Je * Pee * Je.transpose();
+  }
+  return 0.5 * (S + S.transpose());
+}
+
+void EkfFilter::covariance_times_jacobian(const std::vector<size_t>& chosen) {
   const Eigen::Index N = P_.rows(), c = N - kCameraDim;
   const Eigen::Index M = 2 * static_cast<Eigen::Index>(chosen.size());
-  // The pose columns [r, δφ] of P, full height, gathered once from the lower triangle.
-  Eigen::MatrixXd P_pose(N, 6);
-  P_pose.topRows(c) = P_.block(c, 0, 6, c).transpose();
-  P_pose.bottomRows(kCameraDim) = P_.bottomRightCorner(kCameraDim, kCameraDim).selfadjointView<Eigen::Lower>() *
-                                  Eigen::MatrixXd::Identity(kCameraDim, kCameraDim).leftCols(6);
-  Eigen::MatrixXd PHt(N, M);
+  if (pht_.rows() != N || pht_.cols() < M) pht_.resize(N, std::max<Eigen::Index>(M, pht_.cols()));
+  // Column block [o, o + d) of the symmetric P, from the lower triangle: rows above o are the
+  // transpose of row block o, the diagonal block is symmetric, rows below are the block itself.
+  const auto add_columns_times = [&](Eigen::Index o, Eigen::Index d, const auto& Jt, auto col) {
+    col.topRows(o).noalias() += P_.block(o, 0, d, o).transpose() * Jt;
+    col.middleRows(o, d).noalias() += P_.block(o, o, d, d).template selfadjointView<Eigen::Lower>() * Jt;
+    col.bottomRows(N - o - d).noalias() += P_.block(o + d, o, N - o - d, d) * Jt;
+  };
   for (size_t k = 0; k < chosen.size(); ++k) {
     const SparseRow& row = rows_[chosen[k]];
-    auto col = PHt.middleCols<2>(2 * static_cast<Eigen::Index>(k));
-    col.noalias() = P_pose * row.J_pose.transpose();
-    if (row.entry_offset >= 0) {
-      const Eigen::Index o = row.entry_offset, d = row.entry_size;
-      // Column block o..o+d of the symmetric P from its lower triangle: rows above o come from
-      // the transpose of row block o, rows below from the column block itself.
-      Eigen::MatrixXd Pe(N, d);
-      Pe.topRows(o) = P_.block(o, 0, d, o).transpose();
-      Pe.middleRows(o, d) = P_.block(o, o, d, d).selfadjointView<Eigen::Lower>() * Eigen::MatrixXd::Identity(d, d);
-      Pe.bottomRows(N - o - d) = P_.block(o + d, o, N - o - d, d);
-      col.noalias() += Pe * row.J_entry.leftCols(d).transpose();
-    }
+    auto col = pht_.middleCols<2>(2 * static_cast<Eigen::Index>(k));
+    col.setZero();
+    add_columns_times(c, 6, row.J_pose.transpose(), col);
+    if (row.entry_offset >= 0)
+      add_columns_times(row.entry_offset, row.entry_size, row.J_entry.leftCols(row.entry_size).transpose(), col);
   }
-  return PHt;
 }
 
 StepResult EkfFilter::update(const std::vector<size_t>& chosen, const Eigen::VectorXd& z, StepForm) {
@@ -108,7 +116,8 @@ StepResult EkfFilter::update(const std::vector<size_t>& chosen, const Eigen::Vec
       return r;
     }
   const Eigen::Index N = P_.rows(), c = N - kCameraDim, M = 2 * static_cast<Eigen::Index>(chosen.size());
-  const Eigen::MatrixXd PHt = covariance_times_jacobian(chosen);
+  covariance_times_jacobian(chosen);
+  const auto PHt = pht_.leftCols(M);  // becomes W below
   // S = H P Hᵀ + R, from the sparse rows of H applied to PHᵀ.
   Eigen::MatrixXd S(M, M);
   Eigen::VectorXd innov(M);
@@ -128,9 +137,11 @@ StepResult EkfFilter::update(const std::vector<size_t>& chosen, const Eigen::Vec
     r.what = "update: innovation covariance not positive definite";
     return r;
   }
-  // W = P Hᵀ L⁻ᵀ: then K ν = W L⁻¹ ν and P ← P − W Wᵀ, one symmetric rank-M product.
-  const Eigen::MatrixXd W = llt.matrixL().solve(PHt.transpose()).transpose();
-  state_.x.noalias() += W * llt.matrixL().solve(innov);
+  // W = P Hᵀ L⁻ᵀ, in place: then K ν = W L⁻¹ ν and P ← P − W Wᵀ, one symmetric rank-M product.
+  auto W = pht_.leftCols(M);
+  llt.matrixU().solveInPlace<Eigen::OnTheRight>(W);
+  llt.matrixL().solveInPlace(innov);
+  state_.x.noalias() += W * innov;
   P_.selfadjointView<Eigen::Lower>().rankUpdate(W, -1.0);
   rows_.clear();  // linearised at the state before this update: another update predicts again
   predictable_.clear();

@@ -32,10 +32,14 @@ class EkfFilter final : public Filter {
     Eigen::Index entry_offset = -1;  // -1: a known point, no map columns
     Eigen::Index entry_size = 0;
   };
-  // P Hᵀ for the chosen rows, using the sparsity of H: O(N·M·(6 + entry)).
-  Eigen::MatrixXd covariance_times_jacobian(const std::vector<size_t>& chosen) const;
+  // P Hᵀ for the chosen rows into pht_'s first 2·|chosen| columns, using the sparsity of H and
+  // reading P's column blocks straight from its lower triangle: O(N·M·(6 + entry)), no copy.
+  void covariance_times_jacobian(const std::vector<size_t>& chosen);
+  // One target's 2×2 H P Hᵀ from the camera pose and feature blocks of P alone (≤ 12 × 12).
+  Eigen::Matrix2d innovation_block(const SparseRow& row) const;
 
   Eigen::MatrixXd P_;  // only the lower triangle is kept up to date
+  Eigen::MatrixXd pht_;  // workspace: P Hᵀ, grown to the largest update seen, never shrunk
   std::vector<SparseRow> rows_;
   std::vector<bool> predictable_;
 };
