@@ -17,6 +17,7 @@ TEST(BenchCommand, WritesEveryKeyAndTheFiltersAgree) {
   BenchCommandOptions o;
   o.sizes = {60, 100, 210};
   o.frames = 6;
+  o.as_tracker = true;
   o.json_path = dir + "/b.json";
   o.plot_path = dir + "/b.png";
   ASSERT_EQ(run_bench(o), 0);
@@ -32,6 +33,13 @@ TEST(BenchCommand, WritesEveryKeyAndTheFiltersAgree) {
     EXPECT_TRUE(j["slope"].contains(f));
   }
   EXPECT_EQ(j["ratio_srukf_ekf"].size(), 3u);
+  // The tracker's frame holds the kernels' and more (every entry predicted, the hypotheses).
+  ASSERT_EQ(j["ratio_srukf_ekf_as_tracker"].size(), 3u);
+  for (const char* f : {"ekf", "srukf"}) {
+    ASSERT_EQ(j["filters"][f]["as_tracker_ms"].size(), 3u) << f;
+    EXPECT_GT(j["filters"][f]["as_tracker_ms"][2].get<double>(), 0.0) << f;
+    EXPECT_GE(j["filters"][f]["as_tracker_hypotheses"][2].get<double>(), 1.0) << f;
+  }
   ASSERT_EQ(j["gemm_gflops"].size(), 3u);  // one GEMM rate per size, with the filters' threads
   for (double g : j["gemm_gflops"]) EXPECT_GT(g, 0.0);
   EXPECT_GE(j["threads"].get<int>(), 1);

@@ -16,6 +16,7 @@
 #include "apps/experiments/bench_world.hpp"
 #include "apps/experiments/filter_experiment.hpp"
 #include "apps/plots/gnuplot.hpp"
+#include "local/features/one_point_ransac.hpp"
 #include "common/atomic_file.hpp"
 #include "common/error.hpp"
 #include "datasets/synthetic_world.hpp"
@@ -151,6 +152,66 @@ std::vector<std::vector<StepTimes>> time_lockstep(const BenchCommandOptions& o, 
   return times;
 }
 
+// The frame as the tracker does it (local/features/tracker.cpp), per filter on its own: predict,
+// the search regions of every map entry, one-point RANSAC's hypotheses over the M measured
+// (each a clone, a one-match update and a prediction of the others), the update with the
+// consensus. Median ms per frame over the frames but the first.
+std::vector<double> time_as_tracker(const BenchCommandOptions& o, const std::vector<std::string>& filters, long k,
+                                    std::vector<double>* hypotheses) {
+  const Dataset data = make_bench_dataset(k, o.frames, o.observed, o.seed);
+  const PinholeRadTanCamera camera(data.calibration);
+  XyzMapOptions mo;
+  mo.feature_count = static_cast<size_t>(k);
+  mo.seed = o.seed;
+  const ExperimentStart start = build_xyz_start(data, mo);
+  FilterOptions fo;
+  fo.sigma_pixel_px = 0.5;
+  fo.sigma_scheme = parse_sigma_scheme(o.sigma_scheme);
+  fo.blocked_update = !o.sequential_update;
+  OnePointRansacOptions ro;
+  ro.inlier_threshold_px = 2.0 * fo.sigma_pixel_px;
+  std::vector<double> out;
+  for (const std::string& name : filters) {
+    std::unique_ptr<Filter> f = make_filter(name, camera, fo);
+    f->initialise(start.state, start.covariance);
+    std::vector<double> ms, hyp;
+    for (long frame = 1; frame < o.frames; ++frame) {
+      const double dt = data.groundtruth[frame].timestamp_s - data.groundtruth[frame - 1].timestamp_s;
+      const FrameMeasurements m =
+          frame_measurements(data, frame, start.state.layout, static_cast<size_t>(o.observed));
+      const auto t0 = std::chrono::steady_clock::now();
+      if (!f->predict(dt, StepForm::configured).ok) throw InputError("bench --as-tracker: " + name + " predict failed");
+      std::vector<MeasurementTarget> every;  // the search regions of every map entry
+      for (size_t e = 0; e < f->state().layout.entries.size(); ++e) every.push_back({MeasurementTarget::Kind::state_entry, e, {}});
+      const PredictedMeasurements all = f->predict_measurements(every);
+      std::vector<size_t> chosen;
+      std::vector<Eigen::Vector2d> z;
+      for (size_t t = 0; t < m.targets.size(); ++t)
+        if (m.targets[t].kind == MeasurementTarget::Kind::state_entry && all.predictable[m.targets[t].entry]) {
+          chosen.push_back(m.targets[t].entry);
+          z.push_back(m.z.segment<2>(2 * static_cast<Eigen::Index>(t)));
+        }
+      const OnePointConsensus c =
+          select_low_innovation_inliers(*f, all, chosen, z, ro, o.seed + static_cast<uint64_t>(frame));
+      std::vector<size_t> inliers;
+      Eigen::VectorXd zin(2 * static_cast<Eigen::Index>(c.low_innovation.size()));
+      for (size_t i = 0; i < c.low_innovation.size(); ++i) {
+        inliers.push_back(chosen[c.low_innovation[i]]);
+        zin.segment<2>(2 * static_cast<Eigen::Index>(i)) = z[c.low_innovation[i]];
+      }
+      if (!inliers.empty() && !f->update(inliers, zin, StepForm::configured).ok)
+        throw InputError("bench --as-tracker: " + name + " update failed");
+      if (frame > 1) {
+        ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        hyp.push_back(c.hypotheses);
+      }
+    }
+    out.push_back(median(ms));
+    if (hypotheses) hypotheses->push_back(median(hyp));
+  }
+  return out;
+}
+
 // One requested state size, rounded to 12 + 3k, timed and added to `figures`.
 void measure_size(const BenchCommandOptions& o, const std::vector<std::string>& filters, long requested,
                   BenchFigures* figures) {
@@ -177,6 +238,14 @@ void measure_size(const BenchCommandOptions& o, const std::vector<std::string>& 
     row["gflops"].push_back(nominal_flops(filters[f], N, 2.0 * o.observed) / (median(tot) * 1e-3) / 1e9);
     row["floor_ms"].push_back(nominal_flops(filters[f], N, 2.0 * o.observed) / (gemm_gflops * 1e9) * 1e3);
     row["over_floor"].push_back(median(tot) / row["floor_ms"].back());
+  }
+  if (o.as_tracker) {
+    std::vector<double> hypotheses;
+    const std::vector<double> tracker_ms = time_as_tracker(o, filters, k, &hypotheses);
+    for (size_t f = 0; f < filters.size(); ++f) {
+      figures->per_filter[filters[f]]["as_tracker_ms"].push_back(tracker_ms[f]);
+      figures->per_filter[filters[f]]["as_tracker_hypotheses"].push_back(hypotheses[f]);
+    }
   }
   std::printf("bench: N = %ld done\n", N);
   std::fflush(stdout);
@@ -220,6 +289,16 @@ nlohmann::json bench_report(const BenchCommandOptions& o, const std::vector<std:
     for (size_t i = 0; i < sizes.size(); ++i) ratio.push_back(srukf[i] / ekf[i]);
     out["ratio_srukf_ekf"] = ratio;
     for (size_t i = 0; i < sizes.size(); ++i) std::printf("srukf/ekf at N = %ld: %.2f\n", sizes[i], ratio[i]);
+    if (o.as_tracker) {
+      const std::vector<double>& s_t = figures.per_filter.at("srukf").at("as_tracker_ms");
+      const std::vector<double>& e_t = figures.per_filter.at("ekf").at("as_tracker_ms");
+      std::vector<double> tracker_ratio;
+      for (size_t i = 0; i < sizes.size(); ++i) tracker_ratio.push_back(s_t[i] / e_t[i]);
+      out["ratio_srukf_ekf_as_tracker"] = tracker_ratio;
+      for (size_t i = 0; i < sizes.size(); ++i)
+        std::printf("as the tracker, srukf/ekf at N = %ld: %.2f (%.4f / %.4f ms)\n", sizes[i], tracker_ratio[i], s_t[i],
+                    e_t[i]);
+    }
   }
   const bool with_ukf = std::find(filters.begin(), filters.end(), "ukf") != filters.end();
   // Without the UKF there is nothing to compare against: null, not a reassuring zero.
@@ -285,6 +364,8 @@ void add_bench_command(CLI::App& app) {
   sub->add_option("--scheme", o->sigma_scheme, "Sigma-point scheme: paper, scaled, cubature, central")->capture_default_str();
   sub->add_flag("--sequential-update", o->sequential_update, "srukf: M rank-1 downdates instead of the level-3 form");
   sub->add_option("--seed", o->seed, "Random seed")->capture_default_str();
+  sub->add_flag("--as-tracker", o->as_tracker,
+                "Also time each frame as the tracker does it: every map entry predicted, one-point RANSAC, the update");
   sub->add_option("--threads", o->threads, "Threads of the filters and the GEMM reference (default: OMP_NUM_THREADS)");
   sub->add_option("--json", o->json_path, "Write the figures as JSON");
   sub->add_option("--plot", o->plot_path, "Write a log-log plot (PNG)");

@@ -44,6 +44,7 @@ struct BenchCommandOptions {
   std::string json_path;
   std::string plot_path;
   int threads = 0;  // the filters' and the GEMM reference's threads; 0: OMP_NUM_THREADS (OpenMP's default)
+  bool as_tracker = false;  // also the tracker's frame: every entry predicted, one-point RANSAC, the update
 };
 int run_bench(const BenchCommandOptions& options);
 void add_bench_command(CLI::App& app);
