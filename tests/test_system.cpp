@@ -153,6 +153,10 @@ TEST_F(SystemApi, RefusesWhatItCannotTrack) {
   EXPECT_EQ(s.frames(), 1);
   s.finish();
   EXPECT_NE(message(cv::Mat(48, 64, CV_8UC1, cv::Scalar(128)), 2.0).find("finish()"), std::string::npos);
+  // A moved-from System says so instead of crashing.
+  System moved = std::move(s);
+  EXPECT_EQ(moved.frames(), 1);
+  EXPECT_NE(message(cv::Mat(48, 64, CV_8UC1, cv::Scalar(128)), 3.0).find("moved from"), std::string::npos);
 }
 
 }  // namespace

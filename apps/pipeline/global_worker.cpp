@@ -63,6 +63,12 @@ GlobalWorker::Snapshot GlobalWorker::snapshot() const {
   return snapshot_;
 }
 
+std::optional<Sim3> GlobalWorker::placed_base(long id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const auto it = snapshot_.bases.find(id);
+  return it == snapshot_.bases.end() ? std::nullopt : std::optional<Sim3>(it->second);
+}
+
 void GlobalWorker::loop() {
   for (;;) {
     Submap next;

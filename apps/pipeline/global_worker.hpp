@@ -15,6 +15,7 @@
 #include <deque>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -49,6 +50,8 @@ class GlobalWorker {
     std::vector<std::pair<long, long>> loops;
   };
   Snapshot snapshot() const;
+  // One base of the snapshot, without copying the rest.
+  std::optional<Sim3> placed_base(long id) const;
 
  private:
   void loop();

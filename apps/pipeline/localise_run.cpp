@@ -24,9 +24,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// The saved map's landmarks in its world frame (the outputs' of a video run: the first
-// camera's), each with the descriptor its feature was recognised by. A feature several
-// submaps hold is taken from the last, whose estimate had the most frames.
 // Per feature of the record, the widest angle between the directions it was seen from (the
 // frames' camera centres to its estimate), in degrees.
 std::map<long, double> viewing_parallax_deg(const Submap& s) {
@@ -50,6 +47,9 @@ std::map<long, double> viewing_parallax_deg(const Submap& s) {
   return out;
 }
 
+// The saved map's landmarks in its world frame (the outputs' of a video run: the first
+// camera's), each with the descriptor its feature was recognised by. A feature several
+// submaps hold is taken from the last, whose estimate had the most frames.
 std::vector<MapLandmark> saved_landmarks(const std::string& dir, double min_parallax_deg, long* submaps) {
   const FinishedRecords run = read_finished_records(dir);
   if (input_kind(run.options.input_dir) != InputKind::video)

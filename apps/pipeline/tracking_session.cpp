@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 
 #include "apps/pipeline/run_manifest.hpp"
 #include "apps/pipeline/submap_consistency_report.hpp"
@@ -36,6 +37,8 @@ void TrackingSession::remember(const Submap& s) {
   end.id = s.id;
   end.previous_id = s.previous_id;
   end.end_pose_base = s.end_pose_base;
+  end.closed_by_lost_track = s.closed_by_lost_track;
+  index_of_[s.id] = records_.ends.size();
   records_.ends.push_back(end);
   for (const SubmapFeature& f : s.features) features_[f.id] = {s.id, f.position_base};
 }
@@ -100,7 +103,9 @@ VideoTrackerFrame TrackingSession::track_image(long index, double timestamp_s, c
 void TrackingSession::stop() {
   stopped_ = true;
   if (video_) video_->finish_view();
-  worker_.finish();  // the submaps on disk are the run so far; the global layer is replayed on resume
+  // The worker drains its queue and solves as at any end; nothing of it is written, because
+  // the submaps on disk are the run so far and a resume replays them.
+  worker_.finish();
 }
 
 void TrackingSession::finish() {
@@ -132,45 +137,54 @@ SessionFrames TrackingSession::image_frames() const {
   return f;
 }
 
+std::optional<Sim3> TrackingSession::base_in_world_chain(long id, const std::function<std::optional<Sim3>(long)>& placed) const {
+  // Walk back along the odometry links to a base the layer has placed (or to the first base,
+  // the world's gauge, which the layer fixes where it is), then forward by the end poses. The
+  // walk is as long as the global worker is behind, not as long as the run.
+  std::vector<const Submap*> forward;  // the records whose end poses lead from the placed base to `id`
+  long at = id;
+  for (;;) {
+    if (const std::optional<Sim3> T = placed(at)) {
+      Sim3 out = *T;
+      for (auto it = forward.rbegin(); it != forward.rend(); ++it) out = out * Sim3::from_se3((*it)->end_pose_base);
+      return out;
+    }
+    const auto closed = index_of_.find(at);
+    long previous = -1;
+    if (closed != index_of_.end()) {
+      if (closed->second == 0) return Sim3();  // the gauge, not yet seen by the layer
+      previous = records_.ends[closed->second].previous_id;
+    } else if (at == builder_.current_submap_id()) {
+      // The open submap: handed off from the last closed one, unless that one lost the track.
+      if (records_.ends.empty()) return Sim3();
+      if (!records_.ends.back().closed_by_lost_track) previous = records_.ends.back().id;
+    }
+    if (previous < 0) return std::nullopt;  // started afresh: no place until a loop gives one
+    const auto p = index_of_.find(previous);
+    if (p == index_of_.end()) return std::nullopt;
+    forward.push_back(&records_.ends[p->second]);
+    at = previous;
+  }
+}
+
 std::map<long, Sim3> TrackingSession::live_bases() const {
   const GlobalWorker::Snapshot snap = worker_.snapshot();
+  const auto placed = [&](long id) -> std::optional<Sim3> {
+    const auto it = snap.bases.find(id);
+    return it == snap.bases.end() ? std::nullopt : std::optional<Sim3>(it->second);
+  };
   std::map<long, Sim3> bases;
-  // A base the layer has not placed yet follows its predecessor's end pose.
-  std::map<long, Sim3> placed = snap.bases;
-  for (const Submap& e : records_.ends) {
-    const auto it = placed.find(e.id);
-    if (it == placed.end()) continue;
-    bases[e.id] = it->second;
-  }
-  for (size_t i = 0; i < records_.ends.size(); ++i) {
-    const Submap& e = records_.ends[i];
-    // The first base is the world's gauge: the layer fixes it where it is.
-    if (i == 0 && !bases.count(e.id)) bases[e.id] = Sim3();
-    if (!bases.count(e.id) && e.previous_id >= 0) {
-      const auto prev = bases.find(e.previous_id);
-      const auto prev_end = std::find_if(records_.ends.begin(), records_.ends.end(),
-                                         [&](const Submap& s) { return s.id == e.previous_id; });
-      if (prev != bases.end() && prev_end != records_.ends.end())
-        bases[e.id] = prev->second * Sim3::from_se3(prev_end->end_pose_base);
-    }
-  }
-  // The first submap is the world's base before the layer has seen it.
-  if (records_.ends.empty()) bases[builder_.current_submap_id()] = Sim3();
-  // The open submap starts where the last closed one ended, when it was handed off from it.
-  if (!records_.ends.empty()) {
-    const Submap& last = records_.ends.back();
-    const long open = builder_.current_submap_id();
-    const auto b = bases.find(last.id);
-    if (open != last.id && b != bases.end() && !bases.count(open)) bases[open] = b->second * Sim3::from_se3(last.end_pose_base);
-  }
+  for (const Submap& e : records_.ends)
+    if (const auto T = base_in_world_chain(e.id, placed)) bases[e.id] = *T;
+  if (const auto T = base_in_world_chain(builder_.current_submap_id(), placed)) bases[builder_.current_submap_id()] = *T;
   return bases;
 }
 
 std::optional<SE3> TrackingSession::world_pose(long submap, const SE3& T_B_C) const {
-  const std::map<long, Sim3> bases = live_bases();
-  const auto b = bases.find(submap);
-  if (b == bases.end()) return std::nullopt;
-  return world_camera_pose(Sim3::from_se3(options_.T_W_B0) * b->second, T_B_C);
+  const std::optional<Sim3> base =
+      base_in_world_chain(submap, [this](long id) { return worker_.placed_base(id); });
+  if (!base) return std::nullopt;
+  return world_camera_pose(Sim3::from_se3(options_.T_W_B0) * *base, T_B_C);
 }
 
 Trajectory TrackingSession::trajectory() const {

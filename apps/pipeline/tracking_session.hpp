@@ -5,6 +5,7 @@
 // track_image()), and so does srslam::System, which is this behind its pimpl.
 #include <Eigen/Core>
 #include <chrono>
+#include <functional>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -78,7 +79,7 @@ class TrackingSession {
   void store(std::vector<Submap> closed);
 
   // The run stopped by a signal: the open submap is dropped (a resume redoes it) and the global
-  // layer stops without a final solve.
+  // layer drains its queue; no output is written from it.
   void stop();
   // Closes the open submap and runs the global layer's final solve. Idempotent.
   void finish();
@@ -111,6 +112,9 @@ class TrackingSession {
   // The outputs' and the live views' part of a closed record.
   void remember(const Submap& s);
   std::map<long, Sim3> live_bases() const;
+  // Submap `id`'s base in the first base's frame: where `placed` says, else chained by the end
+  // poses from the nearest placed predecessor; empty when the chain is broken by a lost track.
+  std::optional<Sim3> base_in_world_chain(long id, const std::function<std::optional<Sim3>(long)>& placed) const;
   VideoTracker& video();
 
   PinholeRadTanCamera camera_;
@@ -121,6 +125,7 @@ class TrackingSession {
   std::unique_ptr<VideoTracker> video_;
   VideoResume resume_;
   ClosedSubmapRecords records_;
+  std::map<long, size_t> index_of_;  // submap id → its index in records_.ends
   std::vector<Submap> kept_;  // the whole records when no out_dir holds them
   std::map<long, std::pair<long, Eigen::Vector3d>> features_;  // id → (submap, position in its base), newest
   SubmapFrames open_frames_;  // the open submap's frames so far

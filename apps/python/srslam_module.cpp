@@ -3,6 +3,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <mutex>
 #include <string>
 
 #include "srslam/system.hpp"
@@ -10,6 +11,21 @@
 namespace py = pybind11;
 
 namespace {
+
+// A System is used by one thread at a time (srslam/system.hpp). Its calls run without the GIL,
+// so two Python threads could otherwise reach one System together: each call takes its lock.
+struct PySystem {
+  srslam::System system;
+  std::mutex mutex;
+};
+
+// `f(system)` under the System's lock, without the GIL (taken back before Python objects are made).
+template <typename F>
+auto locked(PySystem& p, F&& f) -> decltype(f(p.system)) {
+  py::gil_scoped_release release;
+  std::lock_guard<std::mutex> lock(p.mutex);
+  return f(p.system);
+}
 
 py::array_t<double> to_numpy(const srslam::Pose4d& T) {
   py::array_t<double> a({4, 4});
@@ -22,8 +38,8 @@ py::array_t<double> to_numpy(const srslam::Pose4d& T) {
 // A view of the caller's pixels (never written: System::track copies what it keeps). Any
 // uint8 array of shape H×W or H×W×3 is taken, read-only and strided ones included; a
 // non-contiguous one is copied first.
-srslam::FrameResult track(srslam::System& system, const py::array& image, double t_s) {
-  if (!py::dtype::of<uint8_t>().is(image.dtype()))
+srslam::FrameResult track(PySystem& system, const py::array& image, double t_s) {
+  if (!py::dtype::of<uint8_t>().equal(image.dtype()))
     throw py::value_error("track: the image must be a uint8 array (H×W grey or H×W×3 BGR), got dtype " +
                           py::str(image.dtype()).cast<std::string>());
   const auto pixels = py::array_t<uint8_t, py::array::c_style>::ensure(image);
@@ -34,8 +50,8 @@ srslam::FrameResult track(srslam::System& system, const py::array& image, double
                           std::to_string(pixels.ndim()) + " dimensions");
   const cv::Mat view(static_cast<int>(pixels.shape(0)), static_cast<int>(pixels.shape(1)), gray ? CV_8UC1 : CV_8UC3,
                      const_cast<uint8_t*>(pixels.data()), static_cast<size_t>(pixels.strides(0)));
-  py::gil_scoped_release release;  // the frame's work needs no Python object
-  return system.track(view, t_s);
+  // `pixels` outlives the call: the GIL may go while the frame is tracked.
+  return locked(system, [&](srslam::System& s) { return s.track(view, t_s); });
 }
 
 }  // namespace
@@ -55,27 +71,29 @@ PYBIND11_MODULE(srslam, m) {
                std::to_string(r.submap) + ")";
       });
 
-  py::class_<srslam::System>(m, "System")
+  py::class_<PySystem>(m, "System")
       .def(py::init([](const std::string& calib, const std::string& config, const std::string& output_dir,
                        bool deterministic) {
-             return srslam::System(calib, srslam::SystemOptions{config, output_dir, deterministic});
+             return new PySystem{srslam::System(calib, srslam::SystemOptions{config, output_dir, deterministic}), {}};
            }),
            py::arg("calib"), py::arg("config") = "", py::arg("output_dir") = "", py::arg("deterministic") = false)
       .def("track", &track, py::arg("image"), py::arg("t"),
            "One frame: a uint8 numpy array, H×W grey or H×W×3 BGR, and its time in seconds.")
-      .def("finish", &srslam::System::finish, py::call_guard<py::gil_scoped_release>())
-      .def("save", &srslam::System::save, py::arg("output_dir"), py::call_guard<py::gil_scoped_release>())
+      .def("finish", [](PySystem& p) { locked(p, [](srslam::System& s) { s.finish(); }); })
+      .def("save", [](PySystem& p, const std::string& dir) { locked(p, [&](srslam::System& s) { s.save(dir); }); },
+           py::arg("output_dir"))
       .def("trajectory",
-           [](const srslam::System& s) {
+           [](PySystem& p) {
+             const auto poses = locked(p, [](srslam::System& s) { return s.trajectory(); });
              py::list out;
-             for (const srslam::StampedCameraPose& p : s.trajectory())
+             for (const srslam::StampedCameraPose& p : poses)
                out.append(py::make_tuple(p.t_s, to_numpy(p.T_world_camera)));
              return out;
            },
            "Every frame so far as (t, 4×4 camera-to-world pose).")
       .def("map_points",
-           [](const srslam::System& s) {
-             const std::vector<srslam::Point3d> points = s.map_points();
+           [](PySystem& p) {
+             const std::vector<srslam::Point3d> points = locked(p, [](srslam::System& s) { return s.map_points(); });
              py::array_t<double> a({static_cast<py::ssize_t>(points.size()), py::ssize_t{3}});
              auto m = a.mutable_unchecked<2>();
              for (size_t i = 0; i < points.size(); ++i)
@@ -84,11 +102,12 @@ PYBIND11_MODULE(srslam, m) {
            },
            "The mapped points of the closed submaps, N×3, in the world.")
       .def("loops",
-           [](const srslam::System& s) {
+           [](PySystem& p) {
+             const auto loops = locked(p, [](srslam::System& s) { return s.loops(); });
              py::list out;
-             for (const srslam::LoopClosure& l : s.loops()) out.append(py::make_tuple(l.old_submap, l.new_submap));
+             for (const srslam::LoopClosure& l : loops) out.append(py::make_tuple(l.old_submap, l.new_submap));
              return out;
            },
            "The accepted loops as (old submap, new submap).")
-      .def_property_readonly("frames", &srslam::System::frames);
+      .def_property_readonly("frames", [](PySystem& p) { return locked(p, [](srslam::System& s) { return s.frames(); }); });
 }

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <new>
 #include <opencv2/imgproc.hpp>
 
 #include "apps/pipeline/pipeline_config.hpp"
@@ -17,12 +18,18 @@ Error::~Error() = default;
 
 namespace {
 
-// The library's errors are the CLI's InputError under the public name.
+// Every error leaves the library as srslam::Error with the message the CLI would print (an
+// InputError's, or the library's below: a file system's, OpenCV's); only running out of
+// memory stays what it is.
 template <typename F>
 auto guarded(F&& f) -> decltype(f()) {
   try {
     return f();
-  } catch (const InputError& e) {
+  } catch (const Error&) {
+    throw;
+  } catch (const std::bad_alloc&) {
+    throw;
+  } catch (const std::exception& e) {
     throw Error(e.what());
   }
 }
@@ -54,6 +61,7 @@ class System::Impl {
   }
 
   FrameResult track(const cv::Mat& image, double t_s) {
+    refuse_after_failure("track");
     if (session_->finished()) throw InputError("track: finish() was called; this System takes no more frames");
     if (image.empty()) throw InputError("track: frame " + std::to_string(frames_) + ": the image is empty");
     if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3))
@@ -72,7 +80,9 @@ class System::Impl {
       cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
     else
       gray = image.clone();  // the caller may reuse its buffer; the front end keeps the frame
-    const VideoTrackerFrame f = session_->track_image(frames_, t_s, gray);
+    // From here the filter and the records move on together: a failure part way (a disk that
+    // refuses a submap file) leaves them apart, and the System refuses to go on.
+    const VideoTrackerFrame f = failing_for_good([&] { return session_->track_image(frames_, t_s, gray); });
     ++frames_;
     last_t_s_ = t_s;
     FrameResult r;
@@ -82,7 +92,10 @@ class System::Impl {
     return r;
   }
 
-  void finish() { session_->finish(); }
+  void finish() {
+    refuse_after_failure("finish");
+    failing_for_good([&] { session_->finish(); });
+  }
 
   void save(const std::string& dir) {
     if (dir.empty()) throw InputError("save: no output folder given");
@@ -122,6 +135,20 @@ class System::Impl {
   long frames() const { return frames_; }
 
  private:
+  void refuse_after_failure(const std::string& call) const {
+    if (!failure_.empty())
+      throw InputError(call + ": an earlier call failed (" + failure_ + "); this System cannot go on");
+  }
+  template <typename F>
+  auto failing_for_good(F&& f) -> decltype(f()) {
+    try {
+      return f();
+    } catch (const std::exception& e) {
+      failure_ = e.what();
+      throw;
+    }
+  }
+
   std::string calibration_path_;
   SystemOptions options_;
   CameraIntrinsics calibration_;
@@ -129,6 +156,7 @@ class System::Impl {
   nlohmann::json summary_;
   long frames_ = 0;
   double last_t_s_ = 0;
+  std::string failure_;  // set when a call failed after the state had begun to change
   std::chrono::steady_clock::time_point t_start_ = std::chrono::steady_clock::now();
 };
 
@@ -142,23 +170,28 @@ System::~System() = default;
 System::System(System&&) noexcept = default;
 System& System::operator=(System&&) noexcept = default;
 
+System::Impl& System::impl() const {
+  if (!impl_) throw Error("srslam::System: this object was moved from");
+  return *impl_;
+}
+
 FrameResult System::track(const cv::Mat& image, double t_s) {
-  return guarded([&] { return impl_->track(image, t_s); });
+  return guarded([&] { return impl().track(image, t_s); });
 }
 void System::finish() {
-  guarded([&] { impl_->finish(); });
+  guarded([&] { impl().finish(); });
 }
 void System::save(const std::string& output_dir) {
-  guarded([&] { impl_->save(output_dir); });
+  guarded([&] { impl().save(output_dir); });
 }
 std::vector<StampedCameraPose> System::trajectory() const {
-  return guarded([&] { return impl_->trajectory(); });
+  return guarded([&] { return impl().trajectory(); });
 }
 std::vector<Point3d> System::map_points() const {
-  return guarded([&] { return impl_->map_points(); });
+  return guarded([&] { return impl().map_points(); });
 }
 std::vector<LoopClosure> System::loops() const {
-  return guarded([&] { return impl_->loops(); });
+  return guarded([&] { return impl().loops(); });
 }
 long System::frames() const { return impl_ ? impl_->frames() : 0; }
 

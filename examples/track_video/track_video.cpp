@@ -1,8 +1,10 @@
 // Tracks a video with the installed srslam and writes its outputs:
 //   track_video VIDEO CALIB.yaml OUT
-// prints "frames F tracked T submaps S loops L" and writes what `srslam run --out OUT` writes.
+// prints "frames F tracked T loops L last camera at X Y Z" and writes what `srslam run --out OUT`
+// writes.
 #include <srslam/system.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <opencv2/videoio.hpp>
 
@@ -25,7 +27,7 @@ int main(int argc, char** argv) {
     for (long k = 0; video.read(image); ++k) {
       const srslam::FrameResult r = system.track(image, static_cast<double>(k) / fps);
       tracked += r.tracked;
-      if (r.tracked) last = r.T_world_camera;
+      if (r.tracked && std::isfinite(r.T_world_camera(0, 3))) last = r.T_world_camera;  // NaN: not placed yet
     }
     system.finish();
     system.save(argv[3]);

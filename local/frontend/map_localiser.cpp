@@ -140,9 +140,9 @@ std::optional<SE3> MapLocaliser::solve(const std::vector<Match>& matches, int mi
   for (const int i : kept) {
     const cv::Point3d& X = world[static_cast<size_t>(i)];
     const double z = R_C_W.row(2).dot(Eigen::Vector3d(X.x, X.y, X.z)) + t_C_W.z();
-    if (z > 0) depths.push_back(z);
+    if (!(z > 0)) return std::nullopt;  // the refinement used it: the whole pose is suspect
+    depths.push_back(z);
   }
-  if (static_cast<int>(depths.size()) < min_inliers) return std::nullopt;
   *inliers = static_cast<int>(depths.size());
   std::nth_element(depths.begin(), depths.begin() + static_cast<long>(depths.size() / 2), depths.end());
   *depth = depths[depths.size() / 2];

@@ -2,10 +2,11 @@
 // Tracking a new video in a saved map without changing it (srslam run --map DIR --localise):
 // each frame's corners are described the way the map's features were (upright ORB,
 // orb_appearance.hpp), matched to the map's landmarks, and the camera is the PnP solution of
-// the matches that a RANSAC keeps. Near the last localised pose the matching is guided: a
-// landmark is looked for only around where that pose projects it. Without a recent pose (the
-// first frame, after a frame that failed) every landmark is a candidate for every corner,
-// which is the relocalisation by appearance. Nothing is added to the map.
+// the matches that a RANSAC keeps. Within max_frames_guided_blind frames of the last localised
+// pose the matching is guided: a landmark is looked for only around where that pose projects
+// it. When the guided search fails, or there is no recent pose (the first frame, a long loss),
+// every landmark is a candidate for every corner: the relocalisation by appearance, whose
+// answer must still be near a recent pose. Nothing is added to the map.
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 #include <optional>

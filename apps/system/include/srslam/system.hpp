@@ -17,8 +17,10 @@
 // System). Inside, the global layer runs on a thread of its own unless `deterministic` is set;
 // track() never waits for it. Separate System objects are independent.
 //
-// Errors (an unreadable calibration, a frame of the wrong size, a time that goes back) are
-// srslam::Error, with the one-line message `srslam run` prints for the same problem.
+// Errors (an unreadable calibration, a frame of the wrong size, a time that goes back, a disk
+// that refuses a file) are srslam::Error, with the one-line message `srslam run` prints for
+// the same problem. A refused frame changes nothing; after an error part way through a frame
+// or a finish() (a file that could not be written) the System refuses every further call.
 #include <Eigen/Core>
 #include <limits>
 #include <memory>
@@ -101,6 +103,7 @@ class System {
 
  private:
   class Impl;
+  Impl& impl() const;  // throws Error on a moved-from System
   std::unique_ptr<Impl> impl_;
 };
 
