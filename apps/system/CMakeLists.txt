@@ -10,6 +10,9 @@ target_include_directories(srslam_system PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(srslam_system PUBLIC Eigen3::Eigen opencv_core PRIVATE srslam_apps)
 target_link_options(srslam_system PRIVATE -Wl,--exclude-libs,ALL)
+# system.cpp's own template instances (Eigen's, the json's) stay inside too: only what
+# SRSLAM_API marks is exported.
+set_target_properties(srslam_system PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 
 install(TARGETS srslam_system EXPORT srslamTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

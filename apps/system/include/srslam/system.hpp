@@ -29,9 +29,12 @@
 #include <string>
 #include <vector>
 
+// The library is built with hidden symbols; these are what it exports.
+#define SRSLAM_API __attribute__((visibility("default")))
+
 namespace srslam {
 
-class Error : public std::runtime_error {
+class SRSLAM_API Error : public std::runtime_error {
  public:
   explicit Error(const std::string& what);
   ~Error() override;
@@ -69,7 +72,7 @@ struct SystemOptions {
   bool deterministic = false;  // the global layer inline at each close: the same bits every run
 };
 
-class System {
+class SRSLAM_API System {
  public:
   // Reads the calibration (OpenCV YAML, the format `srslam run --calib` takes).
   explicit System(const std::string& calibration_path, const std::string& config_path = "",
