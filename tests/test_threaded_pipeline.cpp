@@ -37,6 +37,15 @@ class ThreadedPipeline : public TempDirTest {
     return nlohmann::json::parse(file_bytes(dir_ / name / "summary.json"));
   }
   std::string config_;  // optional settings file for both runs
+  // 150 rendered frames of the room (seed 2, generated textures); empty if the render failed.
+  std::string render_room() {
+    RenderDatasetOptions r;
+    r.frames = 150;
+    r.seed = 2;
+    r.procedural_textures_only = true;
+    const std::string data = (dir_ / "room").string();
+    return write_rendered_dataset(data, r).frames == 150 ? data : std::string();
+  }
   void expect_same_local_layer(const std::string& input) {
     const nlohmann::json threaded = run(input, "threaded", false);
     const nlohmann::json inline_run = run(input, "inline", true);
@@ -61,12 +70,8 @@ TEST_F(ThreadedPipeline, SyntheticLoopLocalLayerIgnoresTheGlobalThread) {
 }
 
 TEST_F(ThreadedPipeline, RenderedVideoLocalLayerIgnoresDecodeAndGlobalThreads) {
-  RenderDatasetOptions r;
-  r.frames = 150;
-  r.seed = 2;
-  r.procedural_textures_only = true;
-  const std::string data = (dir_ / "room").string();
-  ASSERT_EQ(write_rendered_dataset(data, r).frames, 150);
+  const std::string data = render_room();
+  ASSERT_FALSE(data.empty());
   // Small submaps, so that the worker gets submaps while frames are still being decoded.
   config_ = (dir_ / "small_submaps.yaml").string();
   std::ofstream(config_) << "%YAML:1.0\n---\nsubmap:\n  max_features: 30\n";
@@ -78,12 +83,8 @@ TEST_F(ThreadedPipeline, RenderedVideoLocalLayerIgnoresDecodeAndGlobalThreads) {
 // (scripts/tsan) this is where a race would show. The frames' own poses do not depend on the
 // thread, so the finished trajectory's open loop equals the inline one.
 TEST_F(ThreadedPipeline, LiveViewsReadTheGlobalLayerWhileItSolves) {
-  RenderDatasetOptions r;
-  r.frames = 150;
-  r.seed = 2;
-  r.procedural_textures_only = true;
-  const std::string data = (dir_ / "room").string();
-  ASSERT_EQ(write_rendered_dataset(data, r).frames, 150);
+  const std::string data = render_room();
+  ASSERT_FALSE(data.empty());
   PipelineConfig cfg = video_pipeline_defaults();
   cfg.local.max_features = 30;  // small submaps: the worker solves while frames are tracked
   VideoInput in = open_video_input(data, "", 0.0);

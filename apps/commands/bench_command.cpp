@@ -108,20 +108,34 @@ struct BenchFigures {
   std::vector<double> gemm_gflops;   // per size, N × N times N × M
 };
 
+// One state size's world for the filters: the synthetic frames of k features, the camera, the
+// start every filter begins from, and the filters' options.
+struct BenchWorld {
+  BenchWorld(const BenchCommandOptions& o, long k)
+      : data(make_bench_dataset(k, o.frames, o.observed, o.seed)), camera(data.calibration) {
+    XyzMapOptions mo;
+    mo.feature_count = static_cast<size_t>(k);
+    mo.seed = o.seed;
+    start = build_xyz_start(data, mo);
+    filter_options.sigma_pixel_px = 0.5;
+    filter_options.sigma_scheme = parse_sigma_scheme(o.sigma_scheme);
+    filter_options.blocked_update = !o.sequential_update;
+  }
+  Dataset data;
+  PinholeRadTanCamera camera;
+  ExperimentStart start;
+  FilterOptions filter_options;
+};
+
 // Every frame but the first of one state size (k features), the filters in lockstep from one
 // start; also widens the SRUKF–UKF differences in `figures`.
 std::vector<std::vector<StepTimes>> time_lockstep(const BenchCommandOptions& o, const std::vector<std::string>& filters,
                                                   long k, long N, BenchFigures* figures) {
-  const Dataset data = make_bench_dataset(k, o.frames, o.observed, o.seed);
-  const PinholeRadTanCamera camera(data.calibration);
-  XyzMapOptions mo;
-  mo.feature_count = static_cast<size_t>(k);
-  mo.seed = o.seed;
-  const ExperimentStart start = build_xyz_start(data, mo);
-  FilterOptions fo;
-  fo.sigma_pixel_px = 0.5;
-  fo.sigma_scheme = parse_sigma_scheme(o.sigma_scheme);
-  fo.blocked_update = !o.sequential_update;
+  const BenchWorld world(o, k);
+  const Dataset& data = world.data;
+  const PinholeRadTanCamera& camera = world.camera;
+  const ExperimentStart& start = world.start;
+  const FilterOptions& fo = world.filter_options;
   std::vector<std::unique_ptr<Filter>> owned;
   std::vector<Filter*> ptrs;
   for (const std::string& f : filters) {
@@ -158,16 +172,11 @@ std::vector<std::vector<StepTimes>> time_lockstep(const BenchCommandOptions& o, 
 // consensus. Median ms per frame over the frames but the first.
 std::vector<double> time_as_tracker(const BenchCommandOptions& o, const std::vector<std::string>& filters, long k,
                                     std::vector<double>* hypotheses) {
-  const Dataset data = make_bench_dataset(k, o.frames, o.observed, o.seed);
-  const PinholeRadTanCamera camera(data.calibration);
-  XyzMapOptions mo;
-  mo.feature_count = static_cast<size_t>(k);
-  mo.seed = o.seed;
-  const ExperimentStart start = build_xyz_start(data, mo);
-  FilterOptions fo;
-  fo.sigma_pixel_px = 0.5;
-  fo.sigma_scheme = parse_sigma_scheme(o.sigma_scheme);
-  fo.blocked_update = !o.sequential_update;
+  const BenchWorld world(o, k);
+  const Dataset& data = world.data;
+  const PinholeRadTanCamera& camera = world.camera;
+  const ExperimentStart& start = world.start;
+  const FilterOptions& fo = world.filter_options;
   OnePointRansacOptions ro;
   ro.inlier_threshold_px = 2.0 * fo.sigma_pixel_px;
   std::vector<double> out;
